@@ -1,0 +1,1 @@
+//! The simulated I/O board and cell (in progress).
