@@ -341,8 +341,10 @@ impl RobotModel {
     /// The joint-2 swing [theta2 at u_min[1], theta2 at u_max[1]] (rad);
     /// theta2 grows with f on the linkage's branch.
     pub fn theta2_range(&self) -> Result<(f64, f64), KinematicsError> {
-        let lo = self.joints_from_actuators(&self.actuators([self.u_min[0], self.u_min[1], 0.0]))?;
-        let hi = self.joints_from_actuators(&self.actuators([self.u_min[0], self.u_max[1], 0.0]))?;
+        let lo =
+            self.joints_from_actuators(&self.actuators([self.u_min[0], self.u_min[1], 0.0]))?;
+        let hi =
+            self.joints_from_actuators(&self.actuators([self.u_min[0], self.u_max[1], 0.0]))?;
         Ok((lo.theta2, hi.theta2))
     }
 
@@ -417,7 +419,11 @@ impl RobotModel {
     }
 
     /// The Jacobian d(x, y, z)/d(u1, u2, u3) at commands u (analytic).
-    pub fn jacobian(&self, u: [f64; 3], tool: &ToolOffset) -> Result<Matrix3<f64>, KinematicsError> {
+    pub fn jacobian(
+        &self,
+        u: [f64; 3],
+        tool: &ToolOffset,
+    ) -> Result<Matrix3<f64>, KinematicsError> {
         let a = self.actuators(u);
         let j = self.joints_from_actuators(&a)?;
         let beta = j.d1 / (2.0 * self.r);
@@ -526,7 +532,10 @@ mod tests {
     fn out_of_box_names_the_joint() {
         let m = model();
         let err = m.fk([0.0, 80.0, 0.0], &ToolOffset::default()).unwrap_err();
-        assert!(matches!(err, KinematicsError::OutOfBox { joint: 2, .. }), "{err}");
+        assert!(
+            matches!(err, KinematicsError::OutOfBox { joint: 2, .. }),
+            "{err}"
+        );
         let err = m
             .ik(&Position::new(-100.0, 0.0, 2150.0), &ToolOffset::default())
             .unwrap_err();
@@ -567,9 +576,8 @@ mod tests {
             let tool = tools()[t];
             let p = m.fk(u, &tool).unwrap();
             let back = m.ik(&p.position, &tool).unwrap();
-            for i in 0..3 {
-                prop_assert!((back.commands.0[i] - u[i]).abs() < 1e-6,
-                    "u{} {} -> {}", i + 1, u[i], back.commands.0[i]);
+            for (i, (got, want)) in back.commands.0.iter().zip(u.iter()).enumerate() {
+                prop_assert!((got - want).abs() < 1e-6, "u{} {} -> {}", i + 1, want, got);
             }
         }
 

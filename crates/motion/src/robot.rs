@@ -309,7 +309,10 @@ impl RobotModel {
         for (which, u1) in [("u_min[0]", self.u_min[0]), ("u_max[0]", self.u_max[0])] {
             let c = self.c0 + self.k1 * u1;
             if c <= 0.0 {
-                return Err(invalid(which, format!("actuator-1 length c = {c:.3} mm is not positive")));
+                return Err(invalid(
+                    which,
+                    format!("actuator-1 length c = {c:.3} mm is not positive"),
+                ));
             }
             let cos_beta = (self.e * self.e + self.b * self.b - c * c) / (2.0 * self.e * self.b);
             if !(-1.0..=1.0).contains(&cos_beta) {
@@ -326,14 +329,20 @@ impl RobotModel {
             if rho.abs() >= std::f64::consts::FRAC_PI_2 {
                 return Err(invalid(
                     which,
-                    format!("pantograph angle rho = {:.3} deg leaves (-90, 90) deg", rho.to_degrees()),
+                    format!(
+                        "pantograph angle rho = {:.3} deg leaves (-90, 90) deg",
+                        rho.to_degrees()
+                    ),
                 ));
             }
         }
         for (which, u2) in [("u_min[1]", self.u_min[1]), ("u_max[1]", self.u_max[1])] {
             let f = self.f0 + self.k2 * u2;
             if f <= 0.0 {
-                return Err(invalid(which, format!("actuator-2 length f = {f:.3} mm is not positive")));
+                return Err(invalid(
+                    which,
+                    format!("actuator-2 length f = {f:.3} mm is not positive"),
+                ));
             }
             let cos_phi = (self.g * self.g + self.h * self.h - f * f) / (2.0 * self.g * self.h);
             if !(-1.0..=1.0).contains(&cos_phi) {
@@ -350,7 +359,10 @@ impl RobotModel {
         for (name, o) in &self.tools {
             for (f, v) in [("x3", o.x3), ("y3", o.y3), ("z3", o.z3)] {
                 if !v.is_finite() {
-                    return Err(invalid(&format!("tools.{name}.{f}"), format!("{v} is not finite")));
+                    return Err(invalid(
+                        &format!("tools.{name}.{f}"),
+                        format!("{v} is not finite"),
+                    ));
                 }
             }
         }
@@ -386,7 +398,9 @@ mod tests {
 
     #[test]
     fn missing_field_is_named() {
-        let text = RobotModel::nominal().to_toml_string().replace("a2 = 390.0\n", "");
+        let text = RobotModel::nominal()
+            .to_toml_string()
+            .replace("a2 = 390.0\n", "");
         let err = RobotModel::from_toml_str(&text).unwrap_err().to_string();
         assert!(err.contains("a2"), "{err}");
     }
@@ -417,7 +431,10 @@ mod tests {
 
     #[test]
     fn unknown_tool_names_the_known_ones() {
-        let err = RobotModel::nominal().tool("welder").unwrap_err().to_string();
+        let err = RobotModel::nominal()
+            .tool("welder")
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("sprayer"), "{err}");
     }
 }

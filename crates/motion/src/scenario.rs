@@ -275,7 +275,10 @@ impl Scenario {
                 ("width_z_mm", pal.width_z_mm),
             ] {
                 if !v.is_finite() || v <= 0.0 {
-                    return Err(bad(format!("pallets[{i}].{f}"), "must be a positive number"));
+                    return Err(bad(
+                        format!("pallets[{i}].{f}"),
+                        "must be a positive number",
+                    ));
                 }
             }
             if !pal.centre_z.is_finite() {
@@ -289,7 +292,10 @@ impl Scenario {
                 if !pot.dy.is_finite() || !pot.dz.is_finite() {
                     return Err(bad(at("dy/dz"), "not a finite number"));
                 }
-                for (f, v) in [("rim_radius_mm", pot.rim_radius_mm), ("height_mm", pot.height_mm)] {
+                for (f, v) in [
+                    ("rim_radius_mm", pot.rim_radius_mm),
+                    ("height_mm", pot.height_mm),
+                ] {
                     if !v.is_finite() || v <= 0.0 {
                         return Err(bad(at(f), "must be a positive number"));
                     }
@@ -316,7 +322,10 @@ impl Scenario {
         };
         self.placed_at(index, self.conveyor.work_y)
             .into_iter()
-            .map(|p| PlacedPot { pallet: &pal.id, ..p })
+            .map(|p| PlacedPot {
+                pallet: &pal.id,
+                ..p
+            })
             .collect()
     }
 
@@ -330,7 +339,11 @@ impl Scenario {
             .map(|pot| PlacedPot {
                 pallet: &pal.id,
                 pot,
-                rim_centre: Position::new(self.bench_x + pot.height_mm, y + pot.dy, pal.centre_z + pot.dz),
+                rim_centre: Position::new(
+                    self.bench_x + pot.height_mm,
+                    y + pot.dy,
+                    pal.centre_z + pot.dz,
+                ),
             })
             .collect()
     }
