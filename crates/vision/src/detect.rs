@@ -1,1 +1,490 @@
-//! (in progress)
+//! Pot and canopy detection in one top-down frame.
+//!
+//! The pipeline (each step one submodule):
+//!
+//! 1. [`masks`]: at a reduced working resolution, a leaf mask from the
+//!    excess-green chromaticity `(2G - R - B) / (R + G + B)` with an Otsu
+//!    threshold clamped to a sane band (robust to colour casts and
+//!    brightness), a flower mask from hue/saturation (pink, magenta, red)
+//!    and low-saturation highlights (white) next to leaves, and the canopy
+//!    mask (leaves and flowers, closed).
+//! 2. [`segment`]: the canopy density (the canopy mask blurred at a scale
+//!    set by the expected pot radius) has one peak per plant even where
+//!    canopies touch; the peaks, thinned by a minimum spacing, are the
+//!    markers of a watershed that splits touching canopies along the
+//!    density saddles.
+//! 3. [`pot`]: the pot centre (the stem point) refined at full resolution
+//!    from the rim edges visible between the leaves (a robust circle fit),
+//!    and empty pots (rims with soil and no leaves inside).
+//! 4. [`measure`]: per plant the canopy area, centre, outline, radius from
+//!    the stem point (a high quantile of the per-sector extent, so a
+//!    neighbour's cut does not shrink it), the flower count, the free
+//!    directions at the rim and a confidence.
+//!
+//! Angles in image space: 0 deg is +u (right), 90 deg is +v (down).
+
+pub mod masks;
+pub mod measure;
+pub mod overlay;
+pub mod pot;
+pub mod segment;
+
+use opencv::core::{Mat, Size};
+use opencv::prelude::*;
+use opencv::{imgcodecs, imgproc};
+use serde::{Deserialize, Serialize};
+
+use crate::laser::{self, LaserSpot};
+
+/// Why a frame could not be processed.
+#[derive(Debug, thiserror::Error)]
+pub enum DetectError {
+    /// The image file could not be read or decoded.
+    #[error("cannot read image {path}: {reason}")]
+    Read {
+        /// The file.
+        path: String,
+        /// Why.
+        reason: String,
+    },
+    /// The frame is not an 8-bit colour image of a usable size.
+    #[error("unusable frame: {0}")]
+    Frame(String),
+    /// A parameter is out of range.
+    #[error("detection parameter {field}: {reason}")]
+    Param {
+        /// The parameter.
+        field: &'static str,
+        /// What is wrong.
+        reason: String,
+    },
+    /// An OpenCV call failed.
+    #[error("opencv: {0}")]
+    OpenCv(#[from] opencv::Error),
+}
+
+/// Tunable parameters of the detector. Lengths in full-resolution pixels.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct DetectParams {
+    /// Expected pot rim radius (px); `None` estimates it from the frame.
+    pub pot_radius_px: Option<f64>,
+    /// Lower and upper bound of the excess-green threshold (chromaticity
+    /// units); the Otsu threshold is clamped into this band.
+    pub exg_band: (f64, f64),
+    /// Smallest plant canopy area as a fraction of the expected pot area.
+    pub min_canopy_fraction: f64,
+    /// Minimum marker spacing as a multiple of the expected pot radius.
+    pub marker_spacing: f64,
+    /// Leaf occupancy below which a rim sector is free for a nozzle.
+    pub free_occupancy: f64,
+    /// Smallest free gap reported (deg).
+    pub min_free_gap_deg: f64,
+    /// Look for the laser spot in every frame.
+    pub laser: bool,
+}
+
+impl Default for DetectParams {
+    fn default() -> Self {
+        Self {
+            pot_radius_px: None,
+            exg_band: (0.05, 0.25),
+            min_canopy_fraction: 0.12,
+            marker_spacing: 1.3,
+            free_occupancy: 0.25,
+            min_free_gap_deg: 15.0,
+            laser: true,
+        }
+    }
+}
+
+impl DetectParams {
+    /// Check the values.
+    pub fn validate(&self) -> Result<(), DetectError> {
+        if let Some(r) = self.pot_radius_px {
+            if !r.is_finite() || !(2.0..=5000.0).contains(&r) {
+                return Err(DetectError::Param {
+                    field: "pot_radius_px",
+                    reason: format!("{r} is not a pot radius in pixels (2..5000)"),
+                });
+            }
+        }
+        let (lo, hi) = self.exg_band;
+        if !(lo.is_finite() && hi.is_finite() && lo < hi && lo > -0.5 && hi < 1.0) {
+            return Err(DetectError::Param {
+                field: "exg_band",
+                reason: format!("({lo}, {hi}) is not an increasing band inside (-0.5, 1)"),
+            });
+        }
+        if !(self.marker_spacing > 0.3 && self.marker_spacing < 5.0) {
+            return Err(DetectError::Param {
+                field: "marker_spacing",
+                reason: format!("{} is outside (0.3, 5)", self.marker_spacing),
+            });
+        }
+        Ok(())
+    }
+}
+
+/// One detected plant, in full-resolution pixel coordinates.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PlantDetection {
+    /// Pot centre, the stem point (u, v) px.
+    pub center_px: [f64; 2],
+    /// Pot rim radius (px) when the rim was measured, else `None`.
+    pub pot_radius_px: Option<f64>,
+    /// Centre of the canopy's area (u, v) px.
+    pub canopy_center_px: [f64; 2],
+    /// Canopy radius from the stem point (px).
+    pub canopy_radius_px: f64,
+    /// Canopy area (px^2).
+    pub canopy_area_px: f64,
+    /// Canopy outline, a closed polygon (u, v) px.
+    pub outline: Vec<[f64; 2]>,
+    /// Flowers counted.
+    pub flowers: u32,
+    /// Image-space azimuths (deg, 0 = +u, 90 = +v) of free gaps at the rim.
+    pub free_directions_deg: Vec<f64>,
+    /// Confidence in [0, 1].
+    pub confidence: f64,
+    /// The canopy touches the image border (radius and area may be short).
+    pub clipped: bool,
+}
+
+/// A pot without a plant.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EmptyPot {
+    /// Pot centre (u, v) px.
+    pub center_px: [f64; 2],
+    /// Rim radius (px).
+    pub radius_px: f64,
+    /// Confidence in [0, 1].
+    pub confidence: f64,
+}
+
+/// Everything found in one frame.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FrameDetections {
+    /// Frame width (px).
+    pub width: u32,
+    /// Frame height (px).
+    pub height: u32,
+    /// The pot radius the detector worked with (px), given or estimated.
+    pub pot_radius_px_used: f64,
+    /// Plants, sorted by row then column (v, then u).
+    pub plants: Vec<PlantDetection>,
+    /// Empty pots.
+    pub empty_pots: Vec<EmptyPot>,
+    /// The laser spot, when one was found.
+    pub laser_spot: Option<LaserSpot>,
+}
+
+/// Read an image file as 8-bit BGR.
+pub fn read_image(path: &std::path::Path) -> Result<Mat, DetectError> {
+    let shown = path.display().to_string();
+    if !path.is_file() {
+        return Err(DetectError::Read {
+            path: shown,
+            reason: "no such file".into(),
+        });
+    }
+    let m = imgcodecs::imread(&shown, imgcodecs::IMREAD_COLOR).map_err(|e| DetectError::Read {
+        path: shown.clone(),
+        reason: e.to_string(),
+    })?;
+    if m.empty() {
+        return Err(DetectError::Read {
+            path: shown,
+            reason: "not a decodable image (PNG/JPEG expected)".into(),
+        });
+    }
+    Ok(m)
+}
+
+/// The detector: parameters and reusable buffers. One per thread.
+pub struct Detector {
+    params: DetectParams,
+    small: Mat,
+}
+
+impl Detector {
+    /// A detector with these parameters.
+    pub fn new(params: DetectParams) -> Result<Self, DetectError> {
+        params.validate()?;
+        Ok(Self {
+            params,
+            small: Mat::default(),
+        })
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &DetectParams {
+        &self.params
+    }
+
+    /// Detect plants, empty pots and the laser spot in one BGR frame.
+    pub fn detect(&mut self, bgr: &Mat) -> Result<FrameDetections, DetectError> {
+        self.detect_with_reference(bgr, None)
+    }
+
+    /// As [`Detector::detect`], with a laser-off frame of the same view for
+    /// the laser-spot difference method.
+    pub fn detect_with_reference(
+        &mut self,
+        bgr: &Mat,
+        laser_off: Option<&Mat>,
+    ) -> Result<FrameDetections, DetectError> {
+        if bgr.typ() != opencv::core::CV_8UC3 {
+            return Err(DetectError::Frame(format!(
+                "expected 8-bit 3-channel BGR, got type {}",
+                bgr.typ()
+            )));
+        }
+        let (w, h) = (bgr.cols(), bgr.rows());
+        if w < 16 || h < 16 {
+            return Err(DetectError::Frame(format!("{w}x{h} is too small")));
+        }
+        // Working scale: the pot radius at working resolution near 14 px.
+        let r_guess = self
+            .params
+            .pot_radius_px
+            .unwrap_or_else(|| f64::from(w.min(h)) / 10.0);
+        let scale = working_scale(r_guess, w, h);
+        if scale > 1 {
+            imgproc::resize(
+                bgr,
+                &mut self.small,
+                Size::new(w / scale, h / scale),
+                0.0,
+                0.0,
+                imgproc::INTER_AREA,
+            )?;
+        } else {
+            bgr.copy_to(&mut self.small)?;
+        }
+        let sx = f64::from(w) / f64::from(self.small.cols());
+        let sy = f64::from(h) / f64::from(self.small.rows());
+        let s = 0.5 * (sx + sy);
+        let masks = masks::compute(&self.small, &self.params)?;
+        let r_work = match self.params.pot_radius_px {
+            Some(r) => r / s,
+            None => masks::estimate_pot_radius(&masks)?.unwrap_or(r_guess / s),
+        };
+        let seg = segment::split(&masks, r_work, &self.params)?;
+        let mut plants =
+            measure::measure_all(bgr, &masks, &seg, r_work, s, (sx, sy), &self.params)?;
+        let centres: Vec<[f64; 2]> = plants.iter().map(|p| p.center_px).collect();
+        let empty_pots =
+            pot::empty_pots(bgr, &self.small, &masks, &seg, &centres, r_work, (sx, sy))?;
+        plants.sort_by(|a, b| {
+            let row = |p: &PlantDetection| (p.center_px[1] / (2.0 * r_work * s)).round();
+            row(a)
+                .total_cmp(&row(b))
+                .then(a.center_px[0].total_cmp(&b.center_px[0]))
+        });
+        let laser_spot = if self.params.laser {
+            match laser_off {
+                Some(off) => laser::find_spot_difference(bgr, off)?,
+                None => laser::find_spot(bgr)?,
+            }
+        } else {
+            None
+        };
+        Ok(FrameDetections {
+            width: w as u32,
+            height: h as u32,
+            pot_radius_px_used: r_work * s,
+            plants,
+            empty_pots,
+            laser_spot,
+        })
+    }
+}
+
+/// Integer downscale so that the pot radius is about 12-16 px at working
+/// resolution, at most 4, and the working frame stays at least 160 px.
+fn working_scale(pot_radius_px: f64, w: i32, h: i32) -> i32 {
+    let mut s = (pot_radius_px / 14.0).floor().clamp(1.0, 4.0) as i32;
+    while s > 1 && w.min(h) / s < 160 {
+        s -= 1;
+    }
+    s
+}
+
+#[cfg(test)]
+pub(crate) mod testimg {
+    //! Synthetic frames for the unit tests: a bench, pots, leaf rosettes.
+    use opencv::core::{Mat, Point, Scalar, Size, CV_8UC3};
+    use opencv::imgproc;
+
+    /// A plant to draw.
+    pub struct Drawn {
+        pub c: (i32, i32),
+        pub pot_r: i32,
+        pub canopy_r: i32,
+        pub leaves: i32,
+        pub flowers: i32,
+        pub phase: f64,
+    }
+
+    /// Draw a frame: grey-brown bench, dark pots, green elliptical leaves.
+    pub fn frame(w: i32, h: i32, plants: &[Drawn], empty: &[(i32, i32, i32)]) -> Mat {
+        let mut m =
+            Mat::new_size_with_default(Size::new(w, h), CV_8UC3, Scalar::new(95.0, 110.0, 120.0, 0.0))
+                .unwrap();
+        for &(x, y, r) in empty {
+            pot(&mut m, (x, y), r);
+        }
+        for p in plants {
+            pot(&mut m, p.c, p.pot_r);
+            for k in 0..p.leaves {
+                let a = p.phase + f64::from(k) * std::f64::consts::TAU / f64::from(p.leaves);
+                let len = f64::from(p.canopy_r) * 0.5;
+                let cx = f64::from(p.c.0) + a.cos() * len;
+                let cy = f64::from(p.c.1) + a.sin() * len;
+                imgproc::ellipse(
+                    &mut m,
+                    Point::new(cx as i32, cy as i32),
+                    Size::new((len) as i32, (len * 0.42) as i32),
+                    a.to_degrees(),
+                    0.0,
+                    360.0,
+                    Scalar::new(40.0, 120.0 + f64::from(k % 3) * 15.0, 50.0, 0.0),
+                    -1,
+                    imgproc::LINE_8,
+                    0,
+                )
+                .unwrap();
+            }
+            for k in 0..p.flowers {
+                let a = p.phase + 0.3 + f64::from(k) * std::f64::consts::TAU / f64::from(p.flowers);
+                let d = f64::from(p.canopy_r) * 0.35;
+                let fx = f64::from(p.c.0) + a.cos() * d;
+                let fy = f64::from(p.c.1) + a.sin() * d;
+                imgproc::circle(
+                    &mut m,
+                    Point::new(fx as i32, fy as i32),
+                    (f64::from(p.pot_r) * 0.18).max(3.0) as i32,
+                    Scalar::new(160.0, 60.0, 230.0, 0.0),
+                    -1,
+                    imgproc::LINE_8,
+                    0,
+                )
+                .unwrap();
+            }
+        }
+        m
+    }
+
+    fn pot(m: &mut Mat, c: (i32, i32), r: i32) {
+        let p = Point::new(c.0, c.1);
+        imgproc::circle(m, p, r, Scalar::new(30.0, 30.0, 35.0, 0.0), -1, imgproc::LINE_8, 0).unwrap();
+        imgproc::circle(m, p, r * 85 / 100, Scalar::new(30.0, 50.0, 75.0, 0.0), -1, imgproc::LINE_8, 0)
+            .unwrap();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::testimg::*;
+    use super::*;
+
+    fn grid(rows: i32, cols: i32, pitch: i32, canopy_r: i32) -> Vec<Drawn> {
+        let mut v = Vec::new();
+        for r in 0..rows {
+            for c in 0..cols {
+                v.push(Drawn {
+                    c: (pitch / 2 + 20 + c * pitch, pitch / 2 + 20 + r * pitch),
+                    pot_r: 40,
+                    canopy_r,
+                    leaves: 9 + (r * cols + c) % 5,
+                    flowers: (r * cols + c) % 4,
+                    phase: f64::from(r * 7 + c),
+                });
+            }
+        }
+        v
+    }
+
+    #[test]
+    fn finds_every_plant_of_a_touching_grid() {
+        let plants = grid(3, 4, 130, 72);
+        let img = frame(600, 450, &plants, &[]);
+        let mut d = Detector::new(DetectParams {
+            pot_radius_px: Some(40.0),
+            ..Default::default()
+        })
+        .unwrap();
+        let out = d.detect(&img).unwrap();
+        assert_eq!(out.plants.len(), plants.len(), "{:?}", out.plants);
+        for p in &plants {
+            let best = out
+                .plants
+                .iter()
+                .map(|q| (q.center_px[0] - f64::from(p.c.0)).hypot(q.center_px[1] - f64::from(p.c.1)))
+                .fold(f64::INFINITY, f64::min);
+            assert!(best < 6.0, "plant at {:?}: nearest detection {best} px", p.c);
+        }
+    }
+
+    #[test]
+    fn canopy_radius_is_measured_from_the_stem() {
+        let plants = grid(2, 3, 170, 70);
+        let img = frame(600, 420, &plants, &[]);
+        let mut d = Detector::new(DetectParams {
+            pot_radius_px: Some(40.0),
+            ..Default::default()
+        })
+        .unwrap();
+        let out = d.detect(&img).unwrap();
+        assert_eq!(out.plants.len(), 6);
+        for q in &out.plants {
+            let err = (q.canopy_radius_px - 70.0).abs() / 70.0;
+            assert!(err < 0.12, "radius {} vs 70", q.canopy_radius_px);
+        }
+    }
+
+    #[test]
+    fn an_empty_bench_has_no_plants() {
+        let img = frame(400, 300, &[], &[]);
+        let mut d = Detector::new(DetectParams::default()).unwrap();
+        let out = d.detect(&img).unwrap();
+        assert!(out.plants.is_empty(), "{:?}", out.plants);
+    }
+
+    #[test]
+    fn empty_pots_are_pots_without_plants() {
+        let mut plants = grid(1, 2, 160, 70);
+        plants.truncate(2);
+        let img = frame(620, 260, &plants, &[(500, 100, 40)]);
+        let mut d = Detector::new(DetectParams {
+            pot_radius_px: Some(40.0),
+            ..Default::default()
+        })
+        .unwrap();
+        let out = d.detect(&img).unwrap();
+        assert_eq!(out.plants.len(), 2, "{:?}", out.plants);
+        assert_eq!(out.empty_pots.len(), 1, "{:?}", out.empty_pots);
+        let e = &out.empty_pots[0];
+        assert!((e.center_px[0] - 500.0).abs() < 5.0 && (e.center_px[1] - 100.0).abs() < 5.0);
+    }
+
+    #[test]
+    fn bad_parameters_are_refused_by_name() {
+        let err = Detector::new(DetectParams {
+            pot_radius_px: Some(-3.0),
+            ..Default::default()
+        })
+        .err()
+        .unwrap()
+        .to_string();
+        assert!(err.contains("pot_radius_px"), "{err}");
+    }
+
+    #[test]
+    fn a_missing_file_is_a_read_error_naming_it() {
+        let err = read_image(std::path::Path::new("/nonexistent/x.png"))
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("/nonexistent/x.png"), "{err}");
+    }
+}

@@ -1,0 +1,189 @@
+//! Colour classifiers at working resolution: leaves, flowers, canopy.
+//!
+//! Leaves: the excess-green index on chromaticity, `(2G - R - B) / (R + G +
+//! B)`, is independent of brightness and shifts little under a colour cast;
+//! its threshold is Otsu's on the frame, clamped into
+//! [`DetectParams::exg_band`] so that a frame with few or no leaves does not
+//! invent any. Pixels darker than a floor are never leaves (chromaticity is
+//! noise there).
+//!
+//! Flowers: saturated pink, magenta and red (hue away from the terracotta
+//! and soil browns) and bright low-saturation (white) blobs, kept only near
+//! leaves so that labels, markers and the bench are not counted.
+
+use opencv::core::{self, Mat, Point, Scalar, Size, Vector, CV_32F, CV_8U};
+use opencv::imgproc;
+use opencv::prelude::*;
+
+use super::{DetectError, DetectParams};
+
+/// The masks of one frame at working resolution (8-bit, 0 or 255).
+pub struct Masks {
+    /// Leaf pixels.
+    pub leaf: Mat,
+    /// Flower pixels next to leaves.
+    pub flower: Mat,
+    /// Leaves and flowers, closed: the canopy.
+    pub canopy: Mat,
+    /// The excess-green threshold used (chromaticity units).
+    pub exg_threshold: f64,
+}
+
+/// Map excess green in [-0.32, 0.955] onto 0..255.
+const EXG_ALPHA: f64 = 200.0;
+const EXG_BETA: f64 = 64.0;
+
+fn exg_to_u8(e: f64) -> f64 {
+    e * EXG_ALPHA + EXG_BETA
+}
+
+/// An elliptical structuring element of radius `r` px.
+pub fn disc(r: i32) -> Result<Mat, DetectError> {
+    let r = r.max(1);
+    Ok(imgproc::get_structuring_element(
+        imgproc::MORPH_ELLIPSE,
+        Size::new(2 * r + 1, 2 * r + 1),
+        Point::new(-1, -1),
+    )?)
+}
+
+/// Morphological operation with an elliptical element.
+pub fn morph(src: &Mat, op: i32, r: i32) -> Result<Mat, DetectError> {
+    let mut out = Mat::default();
+    imgproc::morphology_ex(
+        src,
+        &mut out,
+        op,
+        &disc(r)?,
+        Point::new(-1, -1),
+        1,
+        core::BORDER_CONSTANT,
+        Scalar::all(0.0),
+    )?;
+    Ok(out)
+}
+
+/// The excess-green image (8-bit, see [`exg_to_u8`]) of a BGR frame; dark
+/// pixels are set to 0.
+pub fn excess_green(bgr: &Mat) -> Result<Mat, DetectError> {
+    let mut f = Mat::default();
+    bgr.convert_to(&mut f, CV_32F, 1.0, 0.0)?;
+    // Two channels: 2G - R - B, and R + G + B + 1.
+    let m = Mat::from_slice_2d(&[[-1.0f32, 2.0, -1.0, 0.0], [1.0, 1.0, 1.0, 1.0]])?;
+    let mut nd = Mat::default();
+    core::transform(&f, &mut nd, &m)?;
+    let mut ch = Vector::<Mat>::new();
+    core::split(&nd, &mut ch)?;
+    let (num, den) = (ch.get(0)?, ch.get(1)?);
+    let mut e = Mat::default();
+    core::divide2(&num, &den, &mut e, 1.0, -1)?;
+    let mut e8 = Mat::default();
+    e.convert_to(&mut e8, CV_8U, EXG_ALPHA, EXG_BETA)?;
+    // Too dark for a colour judgement: sum below 45 (about 15 per channel).
+    let mut dark = Mat::default();
+    imgproc::threshold(&den, &mut dark, 45.0, 255.0, imgproc::THRESH_BINARY_INV)?;
+    let mut dark8 = Mat::default();
+    dark.convert_to(&mut dark8, CV_8U, 1.0, 0.0)?;
+    e8.set_to(&Scalar::all(0.0), &dark8)?;
+    Ok(e8)
+}
+
+/// Leaf, flower and canopy masks of a working-resolution BGR frame.
+pub fn compute(small: &Mat, p: &DetectParams) -> Result<Masks, DetectError> {
+    let e8 = excess_green(small)?;
+    let mut tmp = Mat::default();
+    let otsu = imgproc::threshold(
+        &e8,
+        &mut tmp,
+        0.0,
+        255.0,
+        imgproc::THRESH_BINARY | imgproc::THRESH_OTSU,
+    )?;
+    let otsu_exg = (otsu - EXG_BETA) / EXG_ALPHA;
+    let t = otsu_exg.clamp(p.exg_band.0, p.exg_band.1);
+    let mut leaf = Mat::default();
+    imgproc::threshold(&e8, &mut leaf, exg_to_u8(t), 255.0, imgproc::THRESH_BINARY)?;
+    let leaf = morph(&leaf, imgproc::MORPH_OPEN, 1)?;
+
+    let flower_raw = flower_colours(small)?;
+    // Flowers count only within reach of leaves.
+    let reach = (f64::from(small.cols().min(small.rows())) / 40.0).max(3.0) as i32;
+    let near = morph(&leaf, imgproc::MORPH_DILATE, reach)?;
+    let mut flower = Mat::default();
+    core::bitwise_and(&flower_raw, &near, &mut flower, &core::no_array())?;
+    let flower = morph(&flower, imgproc::MORPH_OPEN, 1)?;
+
+    let mut canopy = Mat::default();
+    core::bitwise_or(&leaf, &flower, &mut canopy, &core::no_array())?;
+    let canopy = morph(&canopy, imgproc::MORPH_CLOSE, 2)?;
+    Ok(Masks {
+        leaf,
+        flower,
+        canopy,
+        exg_threshold: t,
+    })
+}
+
+/// Pink, magenta, red and white pixels (before the nearness test).
+pub fn flower_colours(small: &Mat) -> Result<Mat, DetectError> {
+    let mut hsv = Mat::default();
+    imgproc::cvt_color(small, &mut hsv, imgproc::COLOR_BGR2HSV, 0)?;
+    let mut a = Mat::default();
+    // Magenta to red across the hue wrap (OpenCV hue is 0..180).
+    core::in_range(
+        &hsv,
+        &Scalar::new(135.0, 90.0, 70.0, 0.0),
+        &Scalar::new(180.0, 255.0, 255.0, 0.0),
+        &mut a,
+    )?;
+    let mut b = Mat::default();
+    core::in_range(
+        &hsv,
+        &Scalar::new(0.0, 110.0, 70.0, 0.0),
+        &Scalar::new(3.0, 255.0, 255.0, 0.0),
+        &mut b,
+    )?;
+    let mut c = Mat::default();
+    core::in_range(
+        &hsv,
+        &Scalar::new(0.0, 0.0, 200.0, 0.0),
+        &Scalar::new(180.0, 45.0, 255.0, 0.0),
+        &mut c,
+    )?;
+    let mut ab = Mat::default();
+    core::bitwise_or(&a, &b, &mut ab, &core::no_array())?;
+    let mut out = Mat::default();
+    core::bitwise_or(&ab, &c, &mut out, &core::no_array())?;
+    Ok(out)
+}
+
+/// Estimate the pot radius (working px) from the canopy blobs when none is
+/// given: the median equivalent radius of the sizeable blobs, divided by a
+/// typical canopy/pot ratio of 1.3.
+pub fn estimate_pot_radius(m: &Masks) -> Result<Option<f64>, DetectError> {
+    let mut labels = Mat::default();
+    let mut stats = Mat::default();
+    let mut cents = Mat::default();
+    let merged = morph(&m.canopy, imgproc::MORPH_CLOSE, 3)?;
+    let n = imgproc::connected_components_with_stats(
+        &merged,
+        &mut labels,
+        &mut stats,
+        &mut cents,
+        8,
+        core::CV_32S,
+    )?;
+    let min_area = f64::from(m.canopy.cols() * m.canopy.rows()) / 4000.0;
+    let mut radii = Vec::new();
+    for i in 1..n {
+        let area = f64::from(*stats.at_2d::<i32>(i, imgproc::CC_STAT_AREA)?);
+        if area >= min_area {
+            radii.push((area / std::f64::consts::PI).sqrt());
+        }
+    }
+    if radii.is_empty() {
+        return Ok(None);
+    }
+    radii.sort_by(f64::total_cmp);
+    Ok(Some((radii[radii.len() / 2] / 1.3).max(3.0)))
+}

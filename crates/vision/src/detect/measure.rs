@@ -1,0 +1,329 @@
+//! Per-plant measures from the segmentation: canopy area, centre, outline,
+//! radius from the stem point, flowers, free directions, confidence.
+
+use opencv::core::{self, Mat, Point, Rect, Vector};
+use opencv::imgproc;
+use opencv::prelude::*;
+
+use super::masks::Masks;
+use super::pot;
+use super::segment::Segmentation;
+use super::{DetectError, DetectParams, PlantDetection};
+
+/// Angular sectors used for the canopy extent and the free directions.
+pub const SECTORS: usize = 72;
+
+#[derive(Default, Clone)]
+struct Acc {
+    area: f64,
+    sx: f64,
+    sy: f64,
+    x0: i32,
+    y0: i32,
+    x1: i32,
+    y1: i32,
+    border: bool,
+}
+
+/// Measure every seeded region. `r` is the pot radius (working px), `s` the
+/// mean working-to-full scale and `(sx, sy)` the per-axis scales.
+pub fn measure_all(
+    bgr: &Mat,
+    m: &Masks,
+    seg: &Segmentation,
+    r: f64,
+    s: f64,
+    (sx, sy): (f64, f64),
+    p: &DetectParams,
+) -> Result<Vec<PlantDetection>, DetectError> {
+    let (w, h) = (m.canopy.cols() as usize, m.canopy.rows() as usize);
+    let labels = seg.labels.data_typed::<i32>()?;
+    let canopy = m.canopy.data_bytes()?;
+    let n = seg.seeds.len();
+    let mut acc = vec![
+        Acc {
+            x0: i32::MAX,
+            y0: i32::MAX,
+            x1: -1,
+            y1: -1,
+            ..Default::default()
+        };
+        n
+    ];
+    for y in 0..h {
+        for x in 0..w {
+            let i = y * w + x;
+            let l = labels[i];
+            if l < 2 || canopy[i] == 0 {
+                continue;
+            }
+            let a = &mut acc[(l - 2) as usize];
+            a.area += 1.0;
+            a.sx += x as f64;
+            a.sy += y as f64;
+            a.x0 = a.x0.min(x as i32);
+            a.y0 = a.y0.min(y as i32);
+            a.x1 = a.x1.max(x as i32);
+            a.y1 = a.y1.max(y as i32);
+            if x == 0 || y == 0 || x + 1 == w || y + 1 == h {
+                a.border = true;
+            }
+        }
+    }
+    let min_area = p.min_canopy_fraction * std::f64::consts::PI * r * r;
+    let to_full = |x: f64, y: f64| [(x + 0.5) * sx - 0.5, (y + 0.5) * sy - 0.5];
+    let mut out = Vec::new();
+    for (k, seed) in seg.seeds.iter().enumerate() {
+        let a = &acc[k];
+        if a.area < min_area {
+            continue;
+        }
+        let label = seed.label;
+        let (ccx, ccy) = (a.sx / a.area, a.sy / a.area);
+        // Stem point estimate: the density-weighted centre near the peak.
+        let (px, py) = weighted_peak(&seg.density, seed.peak, 0.6 * r, w, h)?;
+        let guess = to_full(px, py);
+        let rim = pot::refine_centre(bgr, m, guess, r * s, (sx, sy))?;
+        let (center, pot_r) = match rim {
+            Some(c) => (c.center, Some(c.radius)),
+            None => (guess, None),
+        };
+        let (cwx, cwy) = ((center[0] + 0.5) / sx - 0.5, (center[1] + 0.5) / sy - 0.5);
+        // Canopy extent per sector from the stem point.
+        let mut ext = [0.0f64; SECTORS];
+        for y in a.y0.max(0) as usize..=a.y1 as usize {
+            for x in a.x0.max(0) as usize..=a.x1 as usize {
+                let i = y * w + x;
+                if labels[i] != label || canopy[i] == 0 {
+                    continue;
+                }
+                let (dx, dy) = (x as f64 - cwx, y as f64 - cwy);
+                let d = dx.hypot(dy) + 0.5;
+                let sct = sector_of(dy.atan2(dx));
+                if d > ext[sct] {
+                    ext[sct] = d;
+                }
+            }
+        }
+        let mut sorted: Vec<f64> = ext.iter().copied().filter(|e| *e > 0.0).collect();
+        sorted.sort_by(f64::total_cmp);
+        let canopy_r = if sorted.is_empty() {
+            (a.area / std::f64::consts::PI).sqrt()
+        } else {
+            sorted[((sorted.len() as f64 - 1.0) * 0.9).round() as usize]
+        };
+        let outline = outline_of(labels, canopy, label, a, w)?
+            .into_iter()
+            .map(|(x, y)| to_full(x, y))
+            .collect();
+        let flowers = count_flowers(m, labels, label, a, w, r)?;
+        let rp = pot_r.map(|v| v / s).unwrap_or(r);
+        let free = free_directions(canopy, w, h, (cwx, cwy), rp, p);
+        let clipped = a.border;
+        let fill = (a.area / (std::f64::consts::PI * r * r)).min(1.0);
+        let mut confidence = 0.45 + 0.35 * fill + if pot_r.is_some() { 0.2 } else { 0.1 };
+        if clipped {
+            confidence *= 0.8;
+        }
+        out.push(PlantDetection {
+            center_px: center,
+            pot_radius_px: pot_r,
+            canopy_center_px: to_full(ccx, ccy),
+            canopy_radius_px: canopy_r * s,
+            canopy_area_px: a.area * sx * sy,
+            outline,
+            flowers,
+            free_directions_deg: free,
+            confidence: confidence.clamp(0.0, 1.0),
+            clipped,
+        });
+    }
+    Ok(out)
+}
+
+fn sector_of(angle: f64) -> usize {
+    let a = angle.rem_euclid(std::f64::consts::TAU);
+    ((a / std::f64::consts::TAU * SECTORS as f64) as usize).min(SECTORS - 1)
+}
+
+/// The density-weighted centre within `radius` of the peak (sub-pixel).
+fn weighted_peak(
+    density: &Mat,
+    peak: (f64, f64),
+    radius: f64,
+    w: usize,
+    h: usize,
+) -> Result<(f64, f64), DetectError> {
+    let d = density.data_typed::<f32>()?;
+    let rr = radius.max(1.0);
+    let (x0, x1) = ((peak.0 - rr).floor().max(0.0) as usize, ((peak.0 + rr).ceil() as usize).min(w - 1));
+    let (y0, y1) = ((peak.1 - rr).floor().max(0.0) as usize, ((peak.1 + rr).ceil() as usize).min(h - 1));
+    let pv = d[peak.1 as usize * w + peak.0 as usize];
+    let (mut s, mut sx, mut sy) = (0.0, 0.0, 0.0);
+    for y in y0..=y1 {
+        for x in x0..=x1 {
+            if (x as f64 - peak.0).hypot(y as f64 - peak.1) > rr {
+                continue;
+            }
+            // Weight by how close to the peak value (the top of the hill).
+            let v = f64::from(d[y * w + x]) - 0.7 * f64::from(pv);
+            if v > 0.0 {
+                s += v;
+                sx += v * x as f64;
+                sy += v * y as f64;
+            }
+        }
+    }
+    if s > 0.0 {
+        Ok((sx / s, sy / s))
+    } else {
+        Ok(peak)
+    }
+}
+
+/// The largest outer contour of the plant's canopy (working px).
+fn outline_of(
+    labels: &[i32],
+    canopy: &[u8],
+    label: i32,
+    a: &Acc,
+    w: usize,
+) -> Result<Vec<(f64, f64)>, DetectError> {
+    let (bw, bh) = (a.x1 - a.x0 + 3, a.y1 - a.y0 + 3);
+    let mut roi = Mat::new_rows_cols_with_default(bh, bw, core::CV_8U, core::Scalar::all(0.0))?;
+    {
+        let buf = roi.data_bytes_mut()?;
+        for y in a.y0..=a.y1 {
+            for x in a.x0..=a.x1 {
+                let i = y as usize * w + x as usize;
+                if labels[i] == label && canopy[i] != 0 {
+                    buf[((y - a.y0 + 1) * bw + (x - a.x0 + 1)) as usize] = 255;
+                }
+            }
+        }
+    }
+    let mut contours = Vector::<Vector<Point>>::new();
+    imgproc::find_contours(
+        &roi,
+        &mut contours,
+        imgproc::RETR_EXTERNAL,
+        imgproc::CHAIN_APPROX_SIMPLE,
+        Point::new(a.x0 - 1, a.y0 - 1),
+    )?;
+    let mut best: Option<(f64, Vector<Point>)> = None;
+    for c in contours.iter() {
+        let ar = imgproc::contour_area(&c, false)?;
+        if best.as_ref().map(|b| ar > b.0).unwrap_or(true) {
+            best = Some((ar, c));
+        }
+    }
+    Ok(best
+        .map(|(_, c)| c.iter().map(|p| (f64::from(p.x), f64::from(p.y))).collect())
+        .unwrap_or_default())
+}
+
+/// Flower blobs inside the plant's region; a blob much larger than the
+/// typical flower counts as several.
+fn count_flowers(
+    m: &Masks,
+    labels: &[i32],
+    label: i32,
+    a: &Acc,
+    w: usize,
+    r: f64,
+) -> Result<u32, DetectError> {
+    let x0 = (a.x0 - 2).max(0);
+    let y0 = (a.y0 - 2).max(0);
+    let x1 = (a.x1 + 2).min(m.flower.cols() - 1);
+    let y1 = (a.y1 + 2).min(m.flower.rows() - 1);
+    let rect = Rect::new(x0, y0, x1 - x0 + 1, y1 - y0 + 1);
+    let sub = Mat::roi(&m.flower, rect)?.try_clone()?;
+    let mut lab = Mat::default();
+    let mut stats = Mat::default();
+    let mut cents = Mat::default();
+    let n = imgproc::connected_components_with_stats(&sub, &mut lab, &mut stats, &mut cents, 8, core::CV_32S)?;
+    let min_area = (std::f64::consts::PI * (0.07 * r).powi(2)).max(2.0);
+    let mut areas = Vec::new();
+    for i in 1..n {
+        let area = f64::from(*stats.at_2d::<i32>(i, imgproc::CC_STAT_AREA)?);
+        let cx = *cents.at_2d::<f64>(i, 0)? as i32 + x0;
+        let cy = *cents.at_2d::<f64>(i, 1)? as i32 + y0;
+        let li = labels[cy as usize * w + cx as usize];
+        if area >= min_area && li == label {
+            areas.push(area);
+        }
+    }
+    if areas.is_empty() {
+        return Ok(0);
+    }
+    let mut s = areas.clone();
+    s.sort_by(f64::total_cmp);
+    let typical = s[s.len() / 2].max(min_area * 2.0);
+    Ok(areas
+        .iter()
+        .map(|a| (a / typical).round().max(1.0) as u32)
+        .sum())
+}
+
+/// Image-space azimuths (deg) of the gaps in the canopy over the rim: the
+/// centres of runs of rim sectors whose leaf occupancy (in an annulus just
+/// outside the rim) is below [`DetectParams::free_occupancy`].
+pub fn free_directions(
+    canopy: &[u8],
+    w: usize,
+    h: usize,
+    c: (f64, f64),
+    rp: f64,
+    p: &DetectParams,
+) -> Vec<f64> {
+    let (r0, r1) = (0.9 * rp, 1.3 * rp + 1.0);
+    let mut hit = [0u32; SECTORS];
+    let mut tot = [0u32; SECTORS];
+    let x0 = (c.0 - r1).floor().max(0.0) as usize;
+    let y0 = (c.1 - r1).floor().max(0.0) as usize;
+    let x1 = ((c.0 + r1).ceil() as usize).min(w - 1);
+    let y1 = ((c.1 + r1).ceil() as usize).min(h - 1);
+    for y in y0..=y1 {
+        for x in x0..=x1 {
+            let (dx, dy) = (x as f64 - c.0, y as f64 - c.1);
+            let d = dx.hypot(dy);
+            if d < r0 || d > r1 {
+                continue;
+            }
+            let s = sector_of(dy.atan2(dx));
+            tot[s] += 1;
+            if canopy[y * w + x] != 0 {
+                hit[s] += 1;
+            }
+        }
+    }
+    // Sectors off the image are unknown: not free.
+    let free: Vec<bool> = (0..SECTORS)
+        .map(|s| tot[s] > 0 && f64::from(hit[s]) < p.free_occupancy * f64::from(tot[s]))
+        .collect();
+    let step = 360.0 / SECTORS as f64;
+    let min_run = (p.min_free_gap_deg / step).ceil().max(1.0) as usize;
+    if free.iter().all(|f| *f) {
+        return (0..4).map(|k| f64::from(k) * 90.0).collect();
+    }
+    // Start at a blocked sector so runs do not wrap.
+    let start = free.iter().position(|f| !*f).unwrap_or(0);
+    let mut out = Vec::new();
+    let mut run = 0usize;
+    for k in 1..=SECTORS {
+        let s = (start + k) % SECTORS;
+        if free[s] {
+            run += 1;
+        }
+        if !free[s] || k == SECTORS {
+            if run >= min_run {
+                let last = if free[s] { s } else { (s + SECTORS - 1) % SECTORS };
+                let mid = last as f64 + 0.5 - run as f64 / 2.0;
+                out.push((mid * step).rem_euclid(360.0));
+            }
+            run = 0;
+        }
+    }
+    out.sort_by(f64::total_cmp);
+    out
+}

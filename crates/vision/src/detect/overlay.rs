@@ -1,0 +1,102 @@
+//! Overlay pictures of a frame's detections: pots, canopy outlines, canopy
+//! radius, flowers, free directions, ids, the laser spot.
+
+use opencv::core::{Mat, Point, Scalar, Vector};
+use opencv::imgproc;
+use opencv::prelude::*;
+
+use super::{DetectError, FrameDetections};
+
+fn pt(p: [f64; 2]) -> Point {
+    Point::new(p[0].round() as i32, p[1].round() as i32)
+}
+
+/// Draw the detections on a copy of `bgr`; `ids` label the plants.
+pub fn draw(bgr: &Mat, d: &FrameDetections, ids: &[String]) -> Result<Mat, DetectError> {
+    let mut m = bgr.try_clone()?;
+    let th = ((f64::from(m.cols()) / 640.0).round() as i32).max(1);
+    let yellow = Scalar::new(0.0, 255.0, 255.0, 0.0);
+    let cyan = Scalar::new(255.0, 255.0, 0.0, 0.0);
+    let magenta = Scalar::new(255.0, 0.0, 255.0, 0.0);
+    let white = Scalar::new(255.0, 255.0, 255.0, 0.0);
+    let red = Scalar::new(0.0, 0.0, 255.0, 0.0);
+    for (k, p) in d.plants.iter().enumerate() {
+        if p.outline.len() > 2 {
+            let poly: Vector<Point> = p.outline.iter().map(|q| pt(*q)).collect();
+            let polys = Vector::<Vector<Point>>::from_iter([poly]);
+            imgproc::polylines(&mut m, &polys, true, cyan, th, imgproc::LINE_AA, 0)?;
+        }
+        let c = pt(p.center_px);
+        let pr = p.pot_radius_px.unwrap_or(d.pot_radius_px_used);
+        imgproc::circle(&mut m, c, pr.round() as i32, yellow, th, imgproc::LINE_AA, 0)?;
+        imgproc::circle(
+            &mut m,
+            c,
+            p.canopy_radius_px.round() as i32,
+            magenta,
+            th,
+            imgproc::LINE_AA,
+            0,
+        )?;
+        imgproc::draw_marker(&mut m, c, yellow, imgproc::MARKER_CROSS, 8 * th, th, imgproc::LINE_AA)?;
+        for a in &p.free_directions_deg {
+            let r = a.to_radians();
+            let tip = [
+                p.center_px[0] + 1.4 * pr * r.cos(),
+                p.center_px[1] + 1.4 * pr * r.sin(),
+            ];
+            imgproc::arrowed_line(&mut m, c, pt(tip), white, th, imgproc::LINE_AA, 0, 0.2)?;
+        }
+        let label = format!(
+            "{} f{} {:.2}",
+            ids.get(k).map(String::as_str).unwrap_or("?"),
+            p.flowers,
+            p.confidence
+        );
+        imgproc::put_text(
+            &mut m,
+            &label,
+            Point::new(c.x + 6, c.y - 6),
+            imgproc::FONT_HERSHEY_SIMPLEX,
+            0.4 * f64::from(th),
+            white,
+            th,
+            imgproc::LINE_AA,
+            false,
+        )?;
+    }
+    for e in &d.empty_pots {
+        imgproc::circle(
+            &mut m,
+            pt(e.center_px),
+            e.radius_px.round() as i32,
+            red,
+            th,
+            imgproc::LINE_AA,
+            0,
+        )?;
+        imgproc::put_text(
+            &mut m,
+            "empty",
+            pt(e.center_px),
+            imgproc::FONT_HERSHEY_SIMPLEX,
+            0.4 * f64::from(th),
+            red,
+            th,
+            imgproc::LINE_AA,
+            false,
+        )?;
+    }
+    if let Some(s) = &d.laser_spot {
+        imgproc::draw_marker(
+            &mut m,
+            pt(s.center_px),
+            red,
+            imgproc::MARKER_TILTED_CROSS,
+            14 * th,
+            th,
+            imgproc::LINE_AA,
+        )?;
+    }
+    Ok(m)
+}

@@ -1,0 +1,266 @@
+//! Pot rims: the stem point from the rim edges visible between the leaves,
+//! and empty pots.
+//!
+//! Around a first guess of the centre, edge pixels (Canny) at full
+//! resolution are kept when they lie within a band around the expected rim
+//! radius, off the canopy, and with a gradient pointing along the radius
+//! (a rim edge, not a leaf margin). A circle is fitted to them by an
+//! algebraic least-squares fit, re-weighted with Tukey's biweight so that
+//! leaf edges and the pot wall seen in perspective drop out. The fit is
+//! trusted only with enough points spread over enough of the circle.
+
+use nalgebra::{Matrix3, Vector3};
+use opencv::core::{self, Mat, Rect, Vector, CV_16S};
+use opencv::imgproc;
+use opencv::prelude::*;
+
+use super::masks::Masks;
+use super::segment::Segmentation;
+use super::{DetectError, EmptyPot};
+
+/// A fitted rim.
+#[derive(Debug, Clone, Copy)]
+pub struct Rim {
+    /// Centre (u, v) full-resolution px.
+    pub center: [f64; 2],
+    /// Radius (px).
+    pub radius: f64,
+    /// Octants of the circle with support (0..8).
+    pub coverage: u32,
+    /// Points that support the fit.
+    pub support: usize,
+}
+
+/// Refine a pot centre from the rim edges around `guess` (full-res px);
+/// `r` is the expected rim radius (full-res px).
+pub fn refine_centre(
+    bgr: &Mat,
+    m: &Masks,
+    guess: [f64; 2],
+    r: f64,
+    (sx, sy): (f64, f64),
+) -> Result<Option<Rim>, DetectError> {
+    fit_rim(bgr, Some(m), guess, r, (sx, sy), 3)
+}
+
+fn fit_rim(
+    bgr: &Mat,
+    m: Option<&Masks>,
+    guess: [f64; 2],
+    r: f64,
+    (sx, sy): (f64, f64),
+    min_octants: u32,
+) -> Result<Option<Rim>, DetectError> {
+    let (w, h) = (bgr.cols(), bgr.rows());
+    let reach = 1.35 * r + 2.0;
+    let x0 = ((guess[0] - reach).floor() as i32).clamp(0, w - 1);
+    let y0 = ((guess[1] - reach).floor() as i32).clamp(0, h - 1);
+    let x1 = ((guess[0] + reach).ceil() as i32).clamp(0, w - 1);
+    let y1 = ((guess[1] + reach).ceil() as i32).clamp(0, h - 1);
+    if x1 - x0 < 8 || y1 - y0 < 8 {
+        return Ok(None);
+    }
+    let rect = Rect::new(x0, y0, x1 - x0 + 1, y1 - y0 + 1);
+    let roi = Mat::roi(bgr, rect)?;
+    let mut grey = Mat::default();
+    imgproc::cvt_color(&roi, &mut grey, imgproc::COLOR_BGR2GRAY, 0)?;
+    let mut blur = Mat::default();
+    imgproc::gaussian_blur(&grey, &mut blur, core::Size::new(5, 5), 1.2, 1.2, core::BORDER_REPLICATE)?;
+    let mut edges = Mat::default();
+    imgproc::canny(&blur, &mut edges, 25.0, 70.0, 3, true)?;
+    let mut gx = Mat::default();
+    let mut gy = Mat::default();
+    imgproc::sobel(&blur, &mut gx, CV_16S, 1, 0, 3, 1.0, 0.0, core::BORDER_REPLICATE)?;
+    imgproc::sobel(&blur, &mut gy, CV_16S, 0, 1, 3, 1.0, 0.0, core::BORDER_REPLICATE)?;
+    let rw = rect.width as usize;
+    let e = edges.data_bytes()?;
+    let gxs = gx.data_typed::<i16>()?;
+    let gys = gy.data_typed::<i16>()?;
+    let canopy = match m {
+        Some(m) => Some((m.canopy.data_bytes()?, m.canopy.cols() as usize, m.canopy.rows() as usize)),
+        None => None,
+    };
+    let mut pts: Vec<(f64, f64)> = Vec::new();
+    for (i, v) in e.iter().enumerate() {
+        if *v == 0 {
+            continue;
+        }
+        let (lx, ly) = (i % rw, i / rw);
+        let (u, vv) = ((lx as i32 + x0) as f64, (ly as i32 + y0) as f64);
+        let (dx, dy) = (u - guess[0], vv - guess[1]);
+        let d = dx.hypot(dy);
+        if d < 0.65 * r || d > 1.35 * r {
+            continue;
+        }
+        let (g0, g1) = (f64::from(gxs[i]), f64::from(gys[i]));
+        let gn = g0.hypot(g1);
+        if gn < 1.0 || (g0 * dx + g1 * dy).abs() < 0.85 * gn * d {
+            continue;
+        }
+        if let Some((c, cw, ch)) = canopy {
+            let cx = (((u + 0.5) / sx) as usize).min(cw - 1);
+            let cy = (((vv + 0.5) / sy) as usize).min(ch - 1);
+            let near = |x: usize, y: usize| c[y * cw + x] != 0;
+            if near(cx, cy)
+                || near(cx.saturating_sub(1), cy)
+                || near((cx + 1).min(cw - 1), cy)
+                || near(cx, cy.saturating_sub(1))
+                || near(cx, (cy + 1).min(ch - 1))
+            {
+                continue;
+            }
+        }
+        pts.push((u, vv));
+    }
+    if pts.len() < 12 {
+        return Ok(None);
+    }
+    let mut c = (guess[0], guess[1], r);
+    let mut weights = vec![1.0f64; pts.len()];
+    for it in 0..8 {
+        let scale = if it < 2 { 0.25 * r } else { (0.06 * r).max(1.5) };
+        for (k, p) in pts.iter().enumerate() {
+            let res = ((p.0 - c.0).hypot(p.1 - c.1) - c.2) / scale;
+            weights[k] = if res.abs() < 1.0 {
+                (1.0 - res * res).powi(2)
+            } else {
+                0.0
+            };
+        }
+        match kasa(&pts, &weights) {
+            Some(n) => c = n,
+            None => return Ok(None),
+        }
+    }
+    let tol = (0.06 * r).max(1.5);
+    let mut octants = [false; 8];
+    let mut support = 0;
+    for p in &pts {
+        if ((p.0 - c.0).hypot(p.1 - c.1) - c.2).abs() < tol {
+            support += 1;
+            let a = (p.1 - c.1).atan2(p.0 - c.0).rem_euclid(std::f64::consts::TAU);
+            octants[((a / std::f64::consts::TAU * 8.0) as usize).min(7)] = true;
+        }
+    }
+    let coverage = octants.iter().filter(|o| **o).count() as u32;
+    let shift = (c.0 - guess[0]).hypot(c.1 - guess[1]);
+    let min_support = ((0.5 * r) as usize).max(12);
+    if coverage < min_octants
+        || support < min_support
+        || !(0.7 * r..=1.3 * r).contains(&c.2)
+        || shift > 0.6 * r
+    {
+        return Ok(None);
+    }
+    Ok(Some(Rim {
+        center: [c.0, c.1],
+        radius: c.2,
+        coverage,
+        support,
+    }))
+}
+
+/// Weighted algebraic (Kasa) circle fit: `x^2 + y^2 + D x + E y + F = 0`.
+fn kasa(pts: &[(f64, f64)], w: &[f64]) -> Option<(f64, f64, f64)> {
+    let (mut mx, mut my, mut sw) = (0.0, 0.0, 0.0);
+    for (p, wk) in pts.iter().zip(w) {
+        mx += wk * p.0;
+        my += wk * p.1;
+        sw += wk;
+    }
+    if sw < 6.0 {
+        return None;
+    }
+    let (mx, my) = (mx / sw, my / sw);
+    let mut a = Matrix3::zeros();
+    let mut b = Vector3::zeros();
+    for (p, wk) in pts.iter().zip(w) {
+        let (x, y) = (p.0 - mx, p.1 - my);
+        let row = Vector3::new(x, y, 1.0);
+        let z = -(x * x + y * y);
+        a += *wk * row * row.transpose();
+        b += *wk * z * row;
+    }
+    let s = a.lu().solve(&b)?;
+    let (cx, cy) = (-s[0] / 2.0, -s[1] / 2.0);
+    let r2 = cx * cx + cy * cy - s[2];
+    if r2 <= 0.0 {
+        return None;
+    }
+    Some((cx + mx, cy + my, r2.sqrt()))
+}
+
+/// Empty pots: rims (Hough circles at working resolution, then the rim fit
+/// at full resolution) with almost no canopy inside and no plant nearby.
+pub fn empty_pots(
+    bgr: &Mat,
+    small: &Mat,
+    m: &Masks,
+    seg: &Segmentation,
+    plants_full: &[[f64; 2]],
+    r: f64,
+    (sx, sy): (f64, f64),
+) -> Result<Vec<EmptyPot>, DetectError> {
+    let mut grey = Mat::default();
+    imgproc::cvt_color(small, &mut grey, imgproc::COLOR_BGR2GRAY, 0)?;
+    let mut blur = Mat::default();
+    imgproc::gaussian_blur(&grey, &mut blur, core::Size::new(5, 5), 1.0, 1.0, core::BORDER_REPLICATE)?;
+    let mut circles = Vector::<core::Vec3f>::new();
+    imgproc::hough_circles(
+        &blur,
+        &mut circles,
+        imgproc::HOUGH_GRADIENT,
+        1.0,
+        1.5 * r,
+        90.0,
+        (0.9 * r).clamp(10.0, 40.0),
+        (0.7 * r) as i32,
+        (1.3 * r).ceil() as i32,
+    )?;
+    let canopy = m.canopy.data_bytes()?;
+    let (w, h) = (m.canopy.cols() as usize, m.canopy.rows() as usize);
+    let s = 0.5 * (sx + sy);
+    let _ = seg;
+    let mut out: Vec<EmptyPot> = Vec::new();
+    for c in circles.iter() {
+        let (cx, cy, cr) = (f64::from(c[0]), f64::from(c[1]), f64::from(c[2]));
+        // Canopy inside the rim.
+        let (mut tot, mut hit) = (0u32, 0u32);
+        let rr = 0.9 * cr;
+        for y in ((cy - rr).max(0.0) as usize)..=((cy + rr) as usize).min(h - 1) {
+            for x in ((cx - rr).max(0.0) as usize)..=((cx + rr) as usize).min(w - 1) {
+                if (x as f64 - cx).hypot(y as f64 - cy) <= rr {
+                    tot += 1;
+                    if canopy[y * w + x] != 0 {
+                        hit += 1;
+                    }
+                }
+            }
+        }
+        if tot == 0 || f64::from(hit) > 0.1 * f64::from(tot) {
+            continue;
+        }
+        let full = [(cx + 0.5) * sx - 0.5, (cy + 0.5) * sy - 0.5];
+        if plants_full
+            .iter()
+            .any(|p| (p[0] - full[0]).hypot(p[1] - full[1]) < 1.3 * r * s)
+        {
+            continue;
+        }
+        let Some(rim) = fit_rim(bgr, None, full, cr * s, (sx, sy), 5)? else {
+            continue;
+        };
+        if out
+            .iter()
+            .any(|e| (e.center_px[0] - rim.center[0]).hypot(e.center_px[1] - rim.center[1]) < r * s)
+        {
+            continue;
+        }
+        out.push(EmptyPot {
+            center_px: rim.center,
+            radius_px: rim.radius,
+            confidence: (0.5 + 0.5 * f64::from(rim.coverage) / 8.0).min(1.0),
+        });
+    }
+    Ok(out)
+}

@@ -1,0 +1,185 @@
+//! Splitting the canopy mask into one region per plant.
+//!
+//! The canopy mask blurred with a Gaussian of sigma about half a pot radius
+//! is a density with one peak per plant: a plant's leaves radiate from its
+//! stem, so its mass is centred there, while the saddle between two
+//! touching canopies is lower than either peak. Local maxima (a dilation
+//! test), thinned greedily by a minimum spacing, are the watershed markers;
+//! the watershed runs on the inverted density, so boundaries follow the
+//! saddles. Regions with too little canopy are dropped.
+
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
+
+use opencv::core::{self, Mat, Point, Scalar, Size, CV_32F, CV_32S};
+use opencv::imgproc;
+use opencv::prelude::*;
+
+use super::masks::{disc, Masks};
+use super::{DetectError, DetectParams};
+
+/// One plant's seed point and region label.
+#[derive(Debug, Clone)]
+pub struct Seed {
+    /// Watershed label (>= 2).
+    pub label: i32,
+    /// Density peak, working px (x, y).
+    pub peak: (f64, f64),
+    /// Density value at the peak (fraction of the Gaussian window covered).
+    pub density: f64,
+}
+
+/// The segmentation of one frame.
+pub struct Segmentation {
+    /// Watershed labels (CV_32S): 1 background, >= 2 plants.
+    pub labels: Mat,
+    /// The canopy density (CV_32F, 0..1).
+    pub density: Mat,
+    /// The plants' seeds.
+    pub seeds: Vec<Seed>,
+}
+
+/// Split the canopy into plants. `r` is the expected pot radius (working px).
+pub fn split(m: &Masks, r: f64, p: &DetectParams) -> Result<Segmentation, DetectError> {
+    let (w, h) = (m.canopy.cols(), m.canopy.rows());
+    let mut f = Mat::default();
+    m.canopy.convert_to(&mut f, CV_32F, 1.0 / 255.0, 0.0)?;
+    let sigma = (0.55 * r).max(1.5);
+    let k = ((sigma * 3.0).ceil() as i32) * 2 + 1;
+    let mut density = Mat::default();
+    imgproc::gaussian_blur(
+        &f,
+        &mut density,
+        Size::new(k, k),
+        sigma,
+        sigma,
+        core::BORDER_CONSTANT,
+    )?;
+    // Local maxima within the spacing radius.
+    let spacing = p.marker_spacing * r;
+    let mut dil = Mat::default();
+    imgproc::dilate(
+        &density,
+        &mut dil,
+        &disc((spacing * 0.6).max(1.0) as i32)?,
+        Point::new(-1, -1),
+        1,
+        core::BORDER_CONSTANT,
+        Scalar::all(0.0),
+    )?;
+    let dens = density.data_typed::<f32>()?;
+    let dmax = dil.data_typed::<f32>()?;
+    // Smallest density that can be a plant: a canopy of the minimum area
+    // centred on the window.
+    let min_area = p.min_canopy_fraction * std::f64::consts::PI * r * r;
+    let a_min = min_area / std::f64::consts::PI;
+    let floor = (1.0 - (-a_min / (2.0 * sigma * sigma)).exp()) * 0.8;
+    let mut cands: Vec<(f64, f64, f64)> = Vec::new();
+    for y in 0..h as usize {
+        for x in 0..w as usize {
+            let i = y * w as usize + x;
+            let d = dens[i];
+            if f64::from(d) >= floor && d >= dmax[i] && d > 0.0 {
+                cands.push((f64::from(d), x as f64, y as f64));
+            }
+        }
+    }
+    cands.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let mut peaks: Vec<(f64, f64, f64)> = Vec::new();
+    for c in cands {
+        if peaks
+            .iter()
+            .all(|q| (q.1 - c.1).hypot(q.2 - c.2) >= spacing)
+        {
+            peaks.push(c);
+        }
+    }
+    // Watershed markers: background where there is no canopy within reach.
+    let mut markers = Mat::new_size_with_default(Size::new(w, h), CV_32S, Scalar::all(0.0))?;
+    let mut far = Mat::default();
+    imgproc::dilate(
+        &m.canopy,
+        &mut far,
+        &disc((0.5 * r).max(2.0) as i32)?,
+        Point::new(-1, -1),
+        1,
+        core::BORDER_CONSTANT,
+        Scalar::all(0.0),
+    )?;
+    {
+        let far = far.data_bytes()?.to_vec();
+        let mk = markers.data_typed_mut::<i32>()?;
+        for (i, v) in far.iter().enumerate() {
+            if *v == 0 {
+                mk[i] = 1;
+            }
+        }
+    }
+    let mut seeds = Vec::with_capacity(peaks.len());
+    for (k, &(d, x, y)) in peaks.iter().enumerate() {
+        let label = k as i32 + 2;
+        imgproc::circle(
+            &mut markers,
+            Point::new(x as i32, y as i32),
+            (0.15 * r).max(1.0) as i32,
+            Scalar::all(f64::from(label)),
+            -1,
+            imgproc::LINE_8,
+            0,
+        )?;
+        seeds.push(Seed {
+            label,
+            peak: (x, y),
+            density: d,
+        });
+    }
+    if !seeds.is_empty() {
+        flood(&mut markers, &density, w as usize, h as usize)?;
+    }
+    Ok(Segmentation {
+        labels: markers,
+        density,
+        seeds,
+    })
+}
+
+/// Seeded watershed on the inverted density: labels grow from the markers
+/// through unlabelled pixels (0) in order of decreasing density, so two
+/// fronts meet at the saddle between their peaks. Background (1) stays.
+fn flood(markers: &mut Mat, density: &Mat, w: usize, h: usize) -> Result<(), DetectError> {
+    let dens = density.data_typed::<f32>()?;
+    let lab = markers.data_typed_mut::<i32>()?;
+    let key = |i: usize| (dens[i].clamp(0.0, 1.0) * 65535.0) as u32;
+    let mut heap = BinaryHeap::new();
+    let mut seq = 0u64;
+    for i in 0..w * h {
+        if lab[i] >= 2 {
+            heap.push((key(i), Reverse(seq), i));
+            seq += 1;
+        }
+    }
+    while let Some((_, _, i)) = heap.pop() {
+        let l = lab[i];
+        let (x, y) = (i % w, i / w);
+        let mut visit = |j: usize| {
+            if lab[j] == 0 {
+                lab[j] = l;
+                heap.push((key(j), Reverse(seq), j));
+                seq += 1;
+            }
+        };
+        if x > 0 {
+            visit(i - 1);
+        }
+        if x + 1 < w {
+            visit(i + 1);
+        }
+        if y > 0 {
+            visit(i - w);
+        }
+        if y + 1 < h {
+            visit(i + w);
+        }
+    }
+    Ok(())
+}
