@@ -1,0 +1,1 @@
+//! The simulated board on TCP in real time (`serra sim`): in progress.
