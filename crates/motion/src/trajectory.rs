@@ -43,15 +43,18 @@ pub use stop::StoppingMove;
 #[serde(transparent)]
 pub struct MotionLimits(pub [AxisLimits; 3]);
 
-/// Default speed of each screw (rev/s): 80 % of the simulated DC motor's
-/// no-load screw speed (25 rev/s at 12 V, i.e. 100 mm/s of stroke with the
-/// 4 mm/rev leads), leaving headroom for the PID.
-pub const DEFAULT_V_MAX: f64 = 20.0;
-/// Default acceleration of each screw (rev/s^2): 0 to full speed in 0.2 s,
-/// well inside the stall torque of the simulated motor.
-pub const DEFAULT_A_MAX: f64 = 100.0;
+/// Default speed of each screw (rev/s): about 70 % of the simulated
+/// actuator's no-load screw speed at 12 V (7.32 rev/s = 29.3 mm/s of
+/// stroke with the 4 mm/rev leads, `sim::actuator`), and of the speed left
+/// with joint 3's tool load and joint 1's guide friction (about 7 rev/s),
+/// so the PID keeps about 30 % of the duty for corrections. 20 mm/s of
+/// actuator stroke.
+pub const DEFAULT_V_MAX: f64 = 5.0;
+/// Default acceleration of each screw (rev/s^2): 0 to full speed in 0.1 s;
+/// the motor's torque margin at full speed allows several times more.
+pub const DEFAULT_A_MAX: f64 = 50.0;
 /// Default jerk of each screw (rev/s^3): 0 to full acceleration in 0.1 s.
-pub const DEFAULT_J_MAX: f64 = 1000.0;
+pub const DEFAULT_J_MAX: f64 = 500.0;
 
 impl Default for MotionLimits {
     /// The simulated actuators' capability, the same on the three screws:
