@@ -1,12 +1,351 @@
-//! `serra detect` (in progress).
+//! `serra detect`: pots, canopies, flowers, free directions and the laser
+//! spot in top-down images, as JSON (one object per image).
 
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+
+use anyhow::Context;
+use serde_json::{json, Value};
+use serra_vision::detect::{self, DetectParams, Detector, FrameDetections};
+
+use super::input_error;
+use super::vision::{expand_images, parse_pose, progress, BaseMapper, DEFAULT_RIM_X};
+use serra_motion::RobotModel;
+use serra_vision::camera_model::CameraModel;
 
 /// Arguments of `serra detect`.
 #[derive(clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// Image files (PNG/JPEG) or folders of them.
+    #[arg(required = true)]
+    pub images: Vec<PathBuf>,
+    /// Print the JSON array (one object per image); otherwise a summary.
+    #[arg(long)]
+    pub json: bool,
+    /// Image scale at the pot rims (mm per pixel), for the expected pot size.
+    #[arg(long)]
+    pub mm_per_px: Option<f64>,
+    /// Pot rim diameter (mm); with --mm-per-px or --camera it sets the
+    /// expected pot radius in pixels (default 130 mm).
+    #[arg(long)]
+    pub pot_diameter_mm: Option<f64>,
+    /// Camera calibration file (TOML) for base-frame positions.
+    #[arg(long)]
+    pub camera: Option<PathBuf>,
+    /// Robot commands u1,u2,u3 (revolutions) of the images, when they have
+    /// no sidecar JSON with a pose.
+    #[arg(long, value_name = "U1,U2,U3")]
+    pub pose: Option<String>,
+    /// Write an overlay PNG per image into this folder.
+    #[arg(long, value_name = "DIR")]
+    pub overlay: Option<PathBuf>,
+    /// Robot model file (TOML) for the poses (default: the nominal robot).
+    #[arg(long)]
+    pub robot: Option<PathBuf>,
+    /// Base-frame height (x, mm) of the pot rims for `center_mm`.
+    #[arg(long, default_value_t = DEFAULT_RIM_X, allow_negative_numbers = true)]
+    pub rim_x: f64,
+    /// Worker threads over images.
+    #[arg(long, default_value_t = 2)]
+    pub threads: usize,
+}
+
+/// Default pot rim diameter (mm): a 13 cm cyclamen pot.
+pub const DEFAULT_POT_DIAMETER_MM: f64 = 130.0;
+
+/// One image's result: the detections (or why not) and its base mapper.
+pub struct ImageResult {
+    /// The image path.
+    pub path: PathBuf,
+    /// Detections or the error message.
+    pub result: Result<FrameDetections, String>,
+    /// Mapping to the base frame, when camera and pose are known.
+    pub mapper: Option<BaseMapper>,
+}
+
+/// Detect in every image, in parallel over `threads`, in input order.
+pub fn detect_all(
+    images: &[PathBuf],
+    params: &DetectParams,
+    geo: &Geometry,
+    threads: usize,
+) -> anyhow::Result<Vec<ImageResult>> {
+    let n = images.len();
+    let bar = progress(n as u64, "detect");
+    let threads = threads.clamp(1, 16).min(n.max(1));
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let mut slots: Vec<Option<ImageResult>> = (0..n).map(|_| None).collect();
+    let out = std::sync::Mutex::new(&mut slots);
+    std::thread::scope(|s| {
+        for _ in 0..threads {
+            s.spawn(|| {
+                let mut det: Option<Detector> = None;
+                loop {
+                    let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    if i >= n {
+                        break;
+                    }
+                    let path = &images[i];
+                    let r = one_image(path, params, geo, &mut det);
+                    bar.inc(1);
+                    if let Ok(mut o) = out.lock() {
+                        o[i] = Some(r);
+                    }
+                }
+            });
+        }
+    });
+    bar.finish_and_clear();
+    Ok(slots.into_iter().flatten().collect())
+}
+
+/// What places images in the base frame.
+pub struct Geometry {
+    /// The camera model, when given.
+    pub camera: Option<CameraModel>,
+    /// The robot model.
+    pub robot: RobotModel,
+    /// Commands for every image without a sidecar pose.
+    pub pose: Option<[f64; 3]>,
+    /// Pot rim diameter (mm).
+    pub pot_diameter_mm: f64,
+    /// The rim plane (base-frame x, mm).
+    pub rim_x: f64,
+}
+
+impl Geometry {
+    /// From the shared flags.
+    pub fn from_flags(
+        camera: Option<&Path>,
+        robot: Option<&Path>,
+        pose: Option<&str>,
+        pot_diameter_mm: Option<f64>,
+        rim_x: f64,
+    ) -> anyhow::Result<Self> {
+        let camera = camera.map(super::vision::load_camera).transpose()?;
+        let robot = match robot {
+            Some(p) => RobotModel::from_toml_file(p).map_err(|e| input_error(e.to_string()))?,
+            None => RobotModel::nominal(),
+        };
+        let pose = pose.map(parse_pose).transpose()?;
+        if !rim_x.is_finite() {
+            return Err(input_error("--rim-x must be a number of mm"));
+        }
+        Ok(Self {
+            camera,
+            robot,
+            pose,
+            pot_diameter_mm: pot_diameter_mm.unwrap_or(DEFAULT_POT_DIAMETER_MM),
+            rim_x,
+        })
+    }
+}
+
+fn one_image(
+    path: &Path,
+    params: &DetectParams,
+    geo: &Geometry,
+    det: &mut Option<Detector>,
+) -> ImageResult {
+    let fail = |m: String| ImageResult {
+        path: path.to_path_buf(),
+        result: Err(m),
+        mapper: None,
+    };
+    let img = match detect::read_image(path) {
+        Ok(m) => m,
+        Err(e) => return fail(e.to_string()),
+    };
+    let pose = match super::vision::sidecar_pose(path) {
+        Ok(Some(p)) => Some(p),
+        Ok(None) => geo.pose,
+        Err(e) => return fail(format!("{e:#}")),
+    };
+    let size = detect::frame_size(&img);
+    let mapper = match (&geo.camera, pose) {
+        (Some(c), Some(u)) => match BaseMapper::new(c, &geo.robot, u, size, geo.rim_x) {
+            Ok(m) => Some(m),
+            Err(e) => return fail(format!("{}: {e:#}", path.display())),
+        },
+        _ => None,
+    };
+    let mut p = params.clone();
+    if p.pot_radius_px.is_none() {
+        if let Some(m) = &mapper {
+            p.pot_radius_px = m.pixels_for_mm(0.5 * geo.pot_diameter_mm);
+        }
+    }
+    let same = det
+        .as_ref()
+        .map(|d| d.params().pot_radius_px == p.pot_radius_px);
+    if same != Some(true) {
+        match Detector::new(p) {
+            Ok(d) => *det = Some(d),
+            Err(e) => return fail(e.to_string()),
+        }
+    }
+    let Some(d) = det.as_mut() else {
+        return fail("no detector".into());
+    };
+    let result = d
+        .detect(&img)
+        .map_err(|e| format!("{}: {e}", path.display()));
+    ImageResult {
+        path: path.to_path_buf(),
+        result,
+        mapper,
+    }
+}
+
+/// Plant ids of one image: `<stem>-NN` in reading order.
+pub fn plant_ids(path: &Path, n: usize) -> Vec<String> {
+    let stem = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "img".into());
+    (0..n).map(|k| format!("{stem}-{:02}", k + 1)).collect()
+}
+
+/// The contract JSON of one image.
+pub fn to_json(path: &Path, d: &FrameDetections, mapper: Option<&BaseMapper>) -> Value {
+    let ids = plant_ids(path, d.plants.len());
+    let mm = |p: [f64; 2]| -> Value {
+        match mapper.and_then(|m| m.rim_point(p)) {
+            Some(q) => json!({"x": q.x, "y": q.y, "z": q.z}),
+            None => Value::Null,
+        }
+    };
+    let plants: Vec<Value> = d
+        .plants
+        .iter()
+        .zip(&ids)
+        .map(|(p, id)| {
+            json!({
+                "id": id,
+                "center_px": p.center_px,
+                "pot_radius_px": p.pot_radius_px,
+                "canopy_center_px": p.canopy_center_px,
+                "canopy_radius_px": p.canopy_radius_px,
+                "canopy_area_px": p.canopy_area_px,
+                "flowers": p.flowers,
+                "free_directions_deg": p.free_directions_deg,
+                "confidence": p.confidence,
+                "center_mm": mm(p.center_px),
+                "clipped": p.clipped,
+            })
+        })
+        .collect();
+    let empty: Vec<Value> = d
+        .empty_pots
+        .iter()
+        .map(|e| {
+            json!({
+                "center_px": e.center_px,
+                "radius_px": e.radius_px,
+                "confidence": e.confidence,
+                "center_mm": mm(e.center_px),
+            })
+        })
+        .collect();
+    json!({
+        "image": path.display().to_string(),
+        "width": d.width,
+        "height": d.height,
+        "plants": plants,
+        "empty_pots": empty,
+        "laser_spot_px": d.laser_spot.map(|s| s.center_px),
+    })
+}
+
+/// Parameters from the scale flags.
+pub fn params_from(
+    mm_per_px: Option<f64>,
+    pot_diameter_mm: Option<f64>,
+) -> anyhow::Result<DetectParams> {
+    let mut p = DetectParams::default();
+    if let Some(s) = mm_per_px {
+        if !s.is_finite() || s <= 0.0 {
+            return Err(input_error(format!(
+                "--mm-per-px: {s} is not a positive scale"
+            )));
+        }
+        let d = pot_diameter_mm.unwrap_or(DEFAULT_POT_DIAMETER_MM);
+        p.pot_radius_px = Some(0.5 * d / s);
+    }
+    if let Some(d) = pot_diameter_mm {
+        if !d.is_finite() || d <= 0.0 {
+            return Err(input_error(format!(
+                "--pot-diameter-mm: {d} is not a positive diameter"
+            )));
+        }
+    }
+    p.validate().map_err(|e| input_error(e.to_string()))?;
+    Ok(p)
+}
 
 /// Run `serra detect`.
-pub fn run(_args: Args) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("serra detect: not built yet")
+pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    let images = expand_images(&args.images)?;
+    let params = params_from(args.mm_per_px, args.pot_diameter_mm)?;
+    let geo = Geometry::from_flags(
+        args.camera.as_deref(),
+        args.robot.as_deref(),
+        args.pose.as_deref(),
+        args.pot_diameter_mm,
+        args.rim_x,
+    )?;
+    if let Some(dir) = &args.overlay {
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("cannot create overlay folder {}", dir.display()))
+            .map_err(|e| input_error(format!("{e:#}")))?;
+    }
+    let results = detect_all(&images, &params, &geo, args.threads)?;
+    let mut failed = 0;
+    let mut out = Vec::new();
+    for r in &results {
+        match &r.result {
+            Ok(d) => {
+                if let Some(dir) = &args.overlay {
+                    if let Err(e) = write_overlay(dir, &r.path, d) {
+                        eprintln!("serra: error: overlay for {}: {e:#}", r.path.display());
+                        failed += 1;
+                    }
+                }
+                out.push(to_json(&r.path, d, r.mapper.as_ref()));
+            }
+            Err(e) => {
+                eprintln!("serra: error: {e}");
+                failed += 1;
+            }
+        }
+    }
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&Value::Array(out))?);
+    } else {
+        for v in &out {
+            println!(
+                "{}: {} plants, {} empty pots, laser {}",
+                v["image"].as_str().unwrap_or("?"),
+                v["plants"].as_array().map(Vec::len).unwrap_or(0),
+                v["empty_pots"].as_array().map(Vec::len).unwrap_or(0),
+                v["laser_spot_px"]
+            );
+        }
+    }
+    if failed > 0 {
+        eprintln!("serra: {failed} of {} images failed", results.len());
+        return Ok(ExitCode::from(2));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn write_overlay(dir: &Path, path: &Path, d: &FrameDetections) -> anyhow::Result<()> {
+    let ids = plant_ids(path, d.plants.len());
+    let stem = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "img".into());
+    let out = dir.join(format!("{stem}.overlay.png"));
+    detect::overlay::write_png(path, &out, d, &ids)?;
+    Ok(())
 }

@@ -1,15 +1,202 @@
-//! `serra vision` (in progress).
+//! `serra vision`: evaluation against ground truth, camera calibration with
+//! the laser pointer, and the speed benchmark; plus the helpers `serra
+//! detect` and `serra map` share (image lists, poses, the base mapping).
 
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+
+use anyhow::Context;
+use indicatif::{ProgressBar, ProgressStyle};
+use serde_json::Value;
+use serra_motion::kinematics::Position;
+use serra_motion::RobotModel;
+use serra_vision::camera_model::{CameraModel, CameraView};
+
+use super::input_error;
+
+mod bench;
+mod calibrate;
+mod eval;
 
 /// Subcommands of `serra vision`.
 #[derive(clap::Subcommand)]
 pub enum Command {
-    /// Placeholder until this part lands.
-    Todo,
+    /// Recall, precision, centre and canopy-radius errors and the laser
+    /// spot error of the detector against the ground truth beside images.
+    Eval(eval::EvalArgs),
+    /// Calibrate the camera (intrinsics from chessboard images, the mount on
+    /// link 2 and the pixel scale from laser-spot views at known poses).
+    Calibrate(calibrate::CalibrateArgs),
+    /// Time the detector against a FarmBot-style baseline on the same images.
+    Bench(bench::BenchArgs),
 }
 
 /// Run `serra vision`.
-pub fn run(_cmd: Command) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("serra vision: not built yet")
+pub fn run(cmd: Command) -> anyhow::Result<ExitCode> {
+    match cmd {
+        Command::Eval(a) => eval::run(a),
+        Command::Calibrate(a) => calibrate::run(a),
+        Command::Bench(a) => bench::run(a),
+    }
+}
+
+/// Default rim plane (base-frame x, mm) when nothing better is known: the
+/// bench of the built-in scenario (-620) plus a 110 mm pot.
+pub const DEFAULT_RIM_X: f64 = -510.0;
+
+/// Files given, with folders expanded to their PNG/JPEG files (sorted).
+/// A path that does not exist is kept, so that it is reported per file.
+pub fn expand_images(paths: &[PathBuf]) -> anyhow::Result<Vec<PathBuf>> {
+    let mut out = Vec::new();
+    for p in paths {
+        if p.is_dir() {
+            let mut v: Vec<PathBuf> = std::fs::read_dir(p)
+                .with_context(|| format!("cannot list {}", p.display()))
+                .map_err(|e| input_error(format!("{e:#}")))?
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|f| is_image(f) && !is_laser_off(f))
+                .collect();
+            v.sort();
+            out.extend(v);
+        } else {
+            out.push(p.clone());
+        }
+    }
+    if out.is_empty() {
+        return Err(input_error(
+            "no images given (folders had no PNG/JPEG files)",
+        ));
+    }
+    Ok(out)
+}
+
+/// A PNG or JPEG by its extension.
+pub fn is_image(p: &Path) -> bool {
+    matches!(
+        p.extension()
+            .and_then(|e| e.to_str())
+            .map(str::to_ascii_lowercase)
+            .as_deref(),
+        Some("png" | "jpg" | "jpeg")
+    )
+}
+
+/// The laser-off partner frame of a pair (`*_laser_off.*`), not a view.
+pub fn is_laser_off(p: &Path) -> bool {
+    p.file_stem()
+        .and_then(|s| s.to_str())
+        .map(|s| s.ends_with("_laser_off"))
+        .unwrap_or(false)
+}
+
+/// Parse `U1,U2,U3`.
+pub fn parse_pose(s: &str) -> anyhow::Result<[f64; 3]> {
+    let v: Vec<&str> = s.split(',').map(str::trim).collect();
+    if v.len() != 3 {
+        return Err(input_error(format!(
+            "--pose {s:?}: expected three commands U1,U2,U3"
+        )));
+    }
+    let mut u = [0.0; 3];
+    for (k, t) in v.iter().enumerate() {
+        u[k] = t
+            .parse::<f64>()
+            .ok()
+            .filter(|x| x.is_finite())
+            .ok_or_else(|| {
+                input_error(format!("--pose {s:?}: u{} = {t:?} is not a number", k + 1))
+            })?;
+    }
+    Ok(u)
+}
+
+/// The sidecar JSON of an image (same stem, `.json`), if present.
+pub fn sidecar_path(image: &Path) -> PathBuf {
+    image.with_extension("json")
+}
+
+/// The robot commands in an image's sidecar JSON (`pose.commands`), if the
+/// sidecar exists. A sidecar that is not JSON or lacks the field is an error
+/// naming it.
+pub fn sidecar_pose(image: &Path) -> anyhow::Result<Option<[f64; 3]>> {
+    let p = sidecar_path(image);
+    if !p.is_file() {
+        return Ok(None);
+    }
+    let text = std::fs::read_to_string(&p)
+        .with_context(|| format!("cannot read {}", p.display()))
+        .map_err(|e| input_error(format!("{e:#}")))?;
+    let v: Value = serde_json::from_str(&text)
+        .map_err(|e| input_error(format!("{}: not JSON: {e}", p.display())))?;
+    let c = v.pointer("/pose/commands").or_else(|| v.get("commands"));
+    let Some(c) = c else {
+        return Ok(None);
+    };
+    let arr: Option<Vec<f64>> = c
+        .as_array()
+        .map(|a| a.iter().filter_map(Value::as_f64).collect());
+    match arr {
+        Some(a) if a.len() == 3 => Ok(Some([a[0], a[1], a[2]])),
+        _ => Err(input_error(format!(
+            "{}: pose.commands must be three numbers",
+            p.display()
+        ))),
+    }
+}
+
+/// Read a camera file (TOML or JSON camera model).
+pub fn load_camera(path: &Path) -> anyhow::Result<CameraModel> {
+    CameraModel::from_file(path).map_err(|e| input_error(e.to_string()))
+}
+
+/// Pixels to the base frame for one image: the camera (scaled to the image
+/// size) at the pose of the robot commands, and the rim plane.
+#[derive(Debug, Clone)]
+pub struct BaseMapper {
+    /// The camera placed at the image's pose.
+    pub view: CameraView,
+    /// The rim plane (base-frame x, mm).
+    pub rim_x: f64,
+}
+
+impl BaseMapper {
+    /// The mapper for a camera, robot commands and image size.
+    pub fn new(
+        cam: &CameraModel,
+        robot: &RobotModel,
+        u: [f64; 3],
+        size: (u32, u32),
+        rim_x: f64,
+    ) -> anyhow::Result<Self> {
+        let cam = if (cam.intrinsics.width, cam.intrinsics.height) == size {
+            *cam
+        } else {
+            cam.scaled_to(size.0, size.1)
+        };
+        let view = cam
+            .view_for_commands(robot, u)
+            .map_err(|e| input_error(format!("pose {u:?}: {e}")))?;
+        Ok(Self { view, rim_x })
+    }
+
+    /// The expected size in pixels of `mm` at the rim plane.
+    pub fn pixels_for_mm(&self, mm: f64) -> Option<f64> {
+        let s = self.view.mm_per_px(self.rim_x);
+        (s.is_finite() && s > 0.0).then(|| mm / s)
+    }
+
+    /// A pixel to the base-frame point on the rim plane.
+    pub fn rim_point(&self, px: [f64; 2]) -> Option<Position> {
+        self.view.pixel_to_plane(px, self.rim_x)
+    }
+}
+
+/// A progress bar on stderr (hidden when stderr is not a terminal).
+pub fn progress(n: u64, what: &str) -> ProgressBar {
+    let bar = ProgressBar::new(n);
+    if let Ok(style) = ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} {elapsed}") {
+        bar.set_style(style.progress_chars("=> "));
+    }
+    bar.set_message(what.to_string());
+    bar
 }

@@ -88,7 +88,7 @@ impl Default for DetectParams {
         Self {
             pot_radius_px: None,
             exg_band: (0.05, 0.25),
-            min_canopy_fraction: 0.12,
+            min_canopy_fraction: 0.05,
             marker_spacing: 1.3,
             free_occupancy: 0.25,
             min_free_gap_deg: 15.0,
@@ -198,6 +198,11 @@ pub fn read_image(path: &std::path::Path) -> Result<Mat, DetectError> {
         });
     }
     Ok(m)
+}
+
+/// Width and height of a frame (px).
+pub fn frame_size(m: &Mat) -> (u32, u32) {
+    (m.cols().max(0) as u32, m.rows().max(0) as u32)
 }
 
 /// The detector: parameters and reusable buffers. One per thread.
@@ -328,9 +333,12 @@ pub(crate) mod testimg {
 
     /// Draw a frame: grey-brown bench, dark pots, green elliptical leaves.
     pub fn frame(w: i32, h: i32, plants: &[Drawn], empty: &[(i32, i32, i32)]) -> Mat {
-        let mut m =
-            Mat::new_size_with_default(Size::new(w, h), CV_8UC3, Scalar::new(95.0, 110.0, 120.0, 0.0))
-                .unwrap();
+        let mut m = Mat::new_size_with_default(
+            Size::new(w, h),
+            CV_8UC3,
+            Scalar::new(95.0, 110.0, 120.0, 0.0),
+        )
+        .unwrap();
         for &(x, y, r) in empty {
             pot(&mut m, (x, y), r);
         }
@@ -377,9 +385,26 @@ pub(crate) mod testimg {
 
     fn pot(m: &mut Mat, c: (i32, i32), r: i32) {
         let p = Point::new(c.0, c.1);
-        imgproc::circle(m, p, r, Scalar::new(30.0, 30.0, 35.0, 0.0), -1, imgproc::LINE_8, 0).unwrap();
-        imgproc::circle(m, p, r * 85 / 100, Scalar::new(30.0, 50.0, 75.0, 0.0), -1, imgproc::LINE_8, 0)
-            .unwrap();
+        imgproc::circle(
+            m,
+            p,
+            r,
+            Scalar::new(30.0, 30.0, 35.0, 0.0),
+            -1,
+            imgproc::LINE_8,
+            0,
+        )
+        .unwrap();
+        imgproc::circle(
+            m,
+            p,
+            r * 85 / 100,
+            Scalar::new(30.0, 50.0, 75.0, 0.0),
+            -1,
+            imgproc::LINE_8,
+            0,
+        )
+        .unwrap();
     }
 }
 
@@ -420,9 +445,15 @@ mod tests {
             let best = out
                 .plants
                 .iter()
-                .map(|q| (q.center_px[0] - f64::from(p.c.0)).hypot(q.center_px[1] - f64::from(p.c.1)))
+                .map(|q| {
+                    (q.center_px[0] - f64::from(p.c.0)).hypot(q.center_px[1] - f64::from(p.c.1))
+                })
                 .fold(f64::INFINITY, f64::min);
-            assert!(best < 6.0, "plant at {:?}: nearest detection {best} px", p.c);
+            assert!(
+                best < 6.0,
+                "plant at {:?}: nearest detection {best} px",
+                p.c
+            );
         }
     }
 
@@ -486,5 +517,100 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(err.contains("/nonexistent/x.png"), "{err}");
+    }
+}
+
+#[cfg(test)]
+mod real_images {
+    //! The real photos in `../shared/real-images/` (see its README): counts
+    //! per tray, one plant per cell, none in the empty cell.
+    use super::*;
+    use std::path::PathBuf;
+
+    fn photo(name: &str) -> Option<Mat> {
+        let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join("../../../shared/real-images")
+            .join(name);
+        if !p.is_file() {
+            eprintln!("skipping: {} is absent", p.display());
+            return None;
+        }
+        Some(read_image(&p).unwrap())
+    }
+
+    /// Detections per cell of a grid given by its cell centres.
+    fn per_cell(d: &FrameDetections, xs: &[f64], ys: &[f64]) -> Vec<Vec<usize>> {
+        let mut cells = vec![vec![0usize; xs.len()]; ys.len()];
+        for p in &d.plants {
+            let (u, v) = (p.center_px[0], p.center_px[1]);
+            let cx = (0..xs.len())
+                .min_by(|&a, &b| (xs[a] - u).abs().total_cmp(&(xs[b] - u).abs()))
+                .unwrap();
+            let cy = (0..ys.len())
+                .min_by(|&a, &b| (ys[a] - v).abs().total_cmp(&(ys[b] - v).abs()))
+                .unwrap();
+            cells[cy][cx] += 1;
+        }
+        cells
+    }
+
+    fn check_brassica(params: DetectParams) {
+        let Some(img) = photo("brassica_multi_rgb_img.jpg") else {
+            return;
+        };
+        let d = Detector::new(params).unwrap().detect(&img).unwrap();
+        let xs = [27.0, 92.0, 169.0, 233.0, 307.0, 379.0];
+        let ys = [117.0, 184.0, 255.0];
+        assert_eq!(
+            d.plants.len(),
+            18,
+            "{:?}",
+            d.plants.iter().map(|p| p.center_px).collect::<Vec<_>>()
+        );
+        for p in &d.plants {
+            let near = xs.iter().any(|x| (x - p.center_px[0]).abs() < 25.0)
+                && ys.iter().any(|y| (y - p.center_px[1]).abs() < 25.0);
+            assert!(near, "plant at {:?} is not in a cell", p.center_px);
+        }
+        assert!(per_cell(&d, &xs, &ys).iter().flatten().all(|n| *n == 1));
+    }
+
+    #[test]
+    fn brassica_tray_has_18_plants_one_per_cell_with_a_scale() {
+        // 60 mm cells at about 0.9 mm/px: a pot radius of 33 px.
+        check_brassica(DetectParams {
+            pot_radius_px: Some(33.0),
+            ..Default::default()
+        });
+    }
+
+    #[test]
+    fn brassica_tray_has_18_plants_without_a_scale() {
+        check_brassica(DetectParams::default());
+    }
+
+    fn check_arabidopsis(params: DetectParams) {
+        let Some(img) = photo("original_multi_image.jpg") else {
+            return;
+        };
+        let d = Detector::new(params).unwrap().detect(&img).unwrap();
+        let xs = [60.0, 129.0, 200.0, 271.0, 342.0];
+        let ys = [35.0, 115.0, 185.0, 255.0];
+        let cells = per_cell(&d, &xs, &ys);
+        assert!(d.plants.len() >= 15, "{} plants", d.plants.len());
+        assert_eq!(cells[0][3], 0, "a plant in the empty cell: {cells:?}");
+        assert!(
+            cells.iter().flatten().all(|n| *n <= 1),
+            "two in a cell: {cells:?}"
+        );
+    }
+
+    #[test]
+    fn arabidopsis_trays_have_at_least_15_plants_none_in_the_empty_cell() {
+        check_arabidopsis(DetectParams::default());
+        check_arabidopsis(DetectParams {
+            pot_radius_px: Some(33.0),
+            ..Default::default()
+        });
     }
 }

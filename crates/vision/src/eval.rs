@@ -1,1 +1,281 @@
-//! (in progress)
+//! Evaluation of the detector against the ground truth beside each image.
+//!
+//! Per frame, detections are matched to the true pots greedily by pixel
+//! distance (gate: the true pot radius). A match to a plant whose centre is
+//! in view is a true positive; a detection on an empty pot or on nothing is
+//! a false positive; a detection of a plant whose centre lies outside the
+//! image is ignored (it may or may not be seen); an unmatched plant in view
+//! is a miss. Centre errors are in mm through the frame's camera at the true
+//! rim height (the detector's error, not the rim-height guess); canopy
+//! radius errors are relative, over canopies not clipped by the border.
+
+use serde::Serialize;
+use serra_motion::RobotModel;
+
+use crate::detect::FrameDetections;
+use crate::ground_truth::GroundTruth;
+
+/// One frame's comparison.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct FrameEval {
+    /// Image name.
+    pub image: String,
+    /// Plants found.
+    pub true_positives: usize,
+    /// Detections of nothing or of empty pots.
+    pub false_positives: usize,
+    /// Plants in view not found.
+    pub misses: usize,
+    /// Pot-centre errors (mm) of the true positives.
+    pub centre_err_mm: Vec<f64>,
+    /// Pot-centre errors (px).
+    pub centre_err_px: Vec<f64>,
+    /// Relative canopy-radius errors of unclipped true positives.
+    pub canopy_radius_rel_err: Vec<f64>,
+    /// Laser spot error (px), when both exist.
+    pub laser_err_px: Option<f64>,
+    /// Laser spot error (mm at the hit), when both exist.
+    pub laser_err_mm: Option<f64>,
+    /// A visible spot was not found.
+    pub laser_missed: bool,
+    /// A spot was reported where none is visible.
+    pub laser_false: bool,
+    /// Empty pots found / in view.
+    pub empty_found: usize,
+    /// Empty pots in view.
+    pub empty_in_view: usize,
+    /// Ids of missed plants (for reports).
+    pub missed_ids: Vec<String>,
+}
+
+/// Compare one frame's detections with its ground truth.
+pub fn evaluate_frame(d: &FrameDetections, gt: &GroundTruth, robot: &RobotModel) -> FrameEval {
+    let mut e = FrameEval {
+        image: gt.image.clone(),
+        ..Default::default()
+    };
+    let cam = if (gt.camera.intrinsics.width, gt.camera.intrinsics.height) == (d.width, d.height) {
+        gt.camera
+    } else {
+        gt.camera.scaled_to(d.width, d.height)
+    };
+    let view = cam.view_for_commands(robot, gt.pose.commands).ok();
+    // Candidate pairs (distance, det, truth).
+    let mut pairs = Vec::new();
+    for (i, p) in d.plants.iter().enumerate() {
+        for (j, t) in gt.plants.iter().enumerate() {
+            let dist =
+                (p.center_px[0] - t.pot_centre_px[0]).hypot(p.center_px[1] - t.pot_centre_px[1]);
+            if dist < t.pot_radius_px.max(5.0) {
+                pairs.push((dist, i, j));
+            }
+        }
+    }
+    pairs.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut det_used = vec![false; d.plants.len()];
+    let mut gt_used = vec![false; gt.plants.len()];
+    for (dist, i, j) in pairs {
+        if det_used[i] || gt_used[j] {
+            continue;
+        }
+        det_used[i] = true;
+        gt_used[j] = true;
+        let t = &gt.plants[j];
+        let p = &d.plants[i];
+        if t.empty {
+            e.false_positives += 1;
+            continue;
+        }
+        if !t.in_view {
+            continue;
+        }
+        e.true_positives += 1;
+        e.centre_err_px.push(dist);
+        if let Some(v) = &view {
+            if let Some(q) = v.pixel_to_plane(p.center_px, t.position.x) {
+                e.centre_err_mm.push(q.distance(&t.position));
+            }
+        }
+        if !p.clipped && t.canopy_radius_px > 0.0 {
+            e.canopy_radius_rel_err
+                .push((p.canopy_radius_px - t.canopy_radius_px).abs() / t.canopy_radius_px);
+        }
+    }
+    e.false_positives += det_used.iter().filter(|u| !**u).count();
+    for (j, t) in gt.plants.iter().enumerate() {
+        if !t.empty && t.in_view && !gt_used[j] {
+            e.misses += 1;
+            e.missed_ids.push(t.id.clone());
+        }
+    }
+    for t in gt.plants.iter().filter(|t| t.empty && t.in_view) {
+        e.empty_in_view += 1;
+        if d.empty_pots.iter().any(|p| {
+            (p.center_px[0] - t.pot_centre_px[0]).hypot(p.center_px[1] - t.pot_centre_px[1])
+                < t.pot_radius_px * 0.5
+        }) {
+            e.empty_found += 1;
+        }
+    }
+    let truth_spot = gt
+        .laser
+        .as_ref()
+        .filter(|l| l.on && l.visible)
+        .and_then(|l| l.pixel.map(|px| (px, l.hit)));
+    match (truth_spot, d.laser_spot) {
+        (Some((px, hit)), Some(s)) => {
+            let err = (s.center_px[0] - px[0]).hypot(s.center_px[1] - px[1]);
+            e.laser_err_px = Some(err);
+            if let Some(v) = &view {
+                if let Some(q) = v.pixel_to_plane(s.center_px, hit.x) {
+                    e.laser_err_mm = Some(q.distance(&hit));
+                }
+            }
+        }
+        (Some(_), None) => e.laser_missed = true,
+        (None, Some(_)) => e.laser_false = true,
+        (None, None) => {}
+    }
+    e
+}
+
+/// Order statistics of a sample.
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct Stats {
+    /// Samples.
+    pub n: usize,
+    /// Median.
+    pub median: f64,
+    /// 95th percentile.
+    pub p95: f64,
+    /// Maximum.
+    pub max: f64,
+}
+
+impl Stats {
+    /// Of a sample (NaN statistics when empty).
+    pub fn of(v: &[f64]) -> Self {
+        if v.is_empty() {
+            return Self {
+                n: 0,
+                median: f64::NAN,
+                p95: f64::NAN,
+                max: f64::NAN,
+            };
+        }
+        let mut s = v.to_vec();
+        s.sort_by(f64::total_cmp);
+        let q = |f: f64| s[((s.len() as f64 - 1.0) * f).round() as usize];
+        Self {
+            n: s.len(),
+            median: q(0.5),
+            p95: q(0.95),
+            max: s[s.len() - 1],
+        }
+    }
+}
+
+/// The summary over frames.
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    /// Frames evaluated.
+    pub frames: usize,
+    /// TP / (TP + misses).
+    pub recall: f64,
+    /// TP / (TP + FP).
+    pub precision: f64,
+    /// True positives.
+    pub true_positives: usize,
+    /// False positives.
+    pub false_positives: usize,
+    /// Misses.
+    pub misses: usize,
+    /// Pot-centre error (mm).
+    pub centre_err_mm: Stats,
+    /// Pot-centre error (px).
+    pub centre_err_px: Stats,
+    /// Canopy radius error (%).
+    pub canopy_radius_err_pct: Stats,
+    /// Laser spot error (px).
+    pub laser_err_px: Stats,
+    /// Laser spot error (mm).
+    pub laser_err_mm: Stats,
+    /// Visible spots not found.
+    pub laser_missed: usize,
+    /// Spots reported where none was visible.
+    pub laser_false: usize,
+    /// Empty pots found of those in view.
+    pub empty_found: usize,
+    /// Empty pots in view.
+    pub empty_in_view: usize,
+}
+
+/// Summarise frame evaluations.
+pub fn summarise(frames: &[FrameEval]) -> Summary {
+    let sum = |f: fn(&FrameEval) -> usize| frames.iter().map(f).sum::<usize>();
+    let cat = |f: fn(&FrameEval) -> &Vec<f64>| {
+        frames
+            .iter()
+            .flat_map(|e| f(e).iter().copied())
+            .collect::<Vec<_>>()
+    };
+    let tp = sum(|e| e.true_positives);
+    let fp = sum(|e| e.false_positives);
+    let mi = sum(|e| e.misses);
+    let ratio = |a: usize, b: usize| if b == 0 { 1.0 } else { a as f64 / b as f64 };
+    let radius: Vec<f64> = cat(|e| &e.canopy_radius_rel_err)
+        .iter()
+        .map(|v| v * 100.0)
+        .collect();
+    Summary {
+        frames: frames.len(),
+        recall: ratio(tp, tp + mi),
+        precision: ratio(tp, tp + fp),
+        true_positives: tp,
+        false_positives: fp,
+        misses: mi,
+        centre_err_mm: Stats::of(&cat(|e| &e.centre_err_mm)),
+        centre_err_px: Stats::of(&cat(|e| &e.centre_err_px)),
+        canopy_radius_err_pct: Stats::of(&radius),
+        laser_err_px: Stats::of(
+            &frames
+                .iter()
+                .filter_map(|e| e.laser_err_px)
+                .collect::<Vec<_>>(),
+        ),
+        laser_err_mm: Stats::of(
+            &frames
+                .iter()
+                .filter_map(|e| e.laser_err_mm)
+                .collect::<Vec<_>>(),
+        ),
+        laser_missed: frames.iter().filter(|e| e.laser_missed).count(),
+        laser_false: frames.iter().filter(|e| e.laser_false).count(),
+        empty_found: sum(|e| e.empty_found),
+        empty_in_view: sum(|e| e.empty_in_view),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stats_are_order_statistics() {
+        let s = Stats::of(&[3.0, 1.0, 2.0, 10.0, 4.0]);
+        assert_eq!((s.n, s.median, s.max), (5, 3.0, 10.0));
+        assert!(Stats::of(&[]).median.is_nan());
+    }
+
+    #[test]
+    fn summary_counts_recall_and_precision() {
+        let a = FrameEval {
+            true_positives: 9,
+            false_positives: 1,
+            misses: 1,
+            ..Default::default()
+        };
+        let s = summarise(&[a]);
+        assert!((s.recall - 0.9).abs() < 1e-12 && (s.precision - 0.9).abs() < 1e-12);
+    }
+}

@@ -84,10 +84,7 @@ pub fn find_spot(bgr: &Mat) -> Result<Option<LaserSpot>, DetectError> {
         if roundness < 0.45 || aspect < 0.55 {
             continue;
         }
-        let c = [
-            *cents.at_2d::<f64>(i, 0)?,
-            *cents.at_2d::<f64>(i, 1)?,
-        ];
+        let c = [*cents.at_2d::<f64>(i, 0)?, *cents.at_2d::<f64>(i, 1)?];
         let Some(score) = score_candidate(bgr, c, rad.max(1.0), Rect::new(x, y, bw, bh))? else {
             continue;
         };
@@ -140,7 +137,7 @@ fn score_candidate(
             cnt[ring] += 1.0;
         }
     }
-    if cnt.iter().any(|c| *c == 0.0) {
+    if cnt.contains(&0.0) {
         return Ok(None);
     }
     let mean = |r: usize, k: usize| sum[r][k] / cnt[r];
@@ -283,7 +280,10 @@ pub fn triangulate(
     let t = (e - b * d) / den;
     let p1 = o1 + d1 * s;
     let p2 = o2 + d2 * t;
-    Some((Point3::from((p1.coords + p2.coords) / 2.0), (p1 - p2).norm()))
+    Some((
+        Point3::from((p1.coords + p2.coords) / 2.0),
+        (p1 - p2).norm(),
+    ))
 }
 
 #[cfg(test)]
@@ -292,15 +292,28 @@ mod tests {
     use opencv::core::{Point, Scalar, Size, CV_8UC3};
 
     fn scene() -> Mat {
-        let mut m = Mat::new_size_with_default(Size::new(320, 240), CV_8UC3, Scalar::new(60.0, 120.0, 60.0, 0.0))
-            .unwrap();
+        let mut m = Mat::new_size_with_default(
+            Size::new(320, 240),
+            CV_8UC3,
+            Scalar::new(60.0, 120.0, 60.0, 0.0),
+        )
+        .unwrap();
         // A red flower, a pink flower, a white flower.
         for (c, col) in [
             ((60, 60), Scalar::new(40.0, 30.0, 250.0, 0.0)),
             ((150, 60), Scalar::new(200.0, 120.0, 255.0, 0.0)),
             ((240, 60), Scalar::new(250.0, 250.0, 250.0, 0.0)),
         ] {
-            imgproc::circle(&mut m, Point::new(c.0, c.1), 16, col, -1, imgproc::LINE_8, 0).unwrap();
+            imgproc::circle(
+                &mut m,
+                Point::new(c.0, c.1),
+                16,
+                col,
+                -1,
+                imgproc::LINE_8,
+                0,
+            )
+            .unwrap();
         }
         m
     }

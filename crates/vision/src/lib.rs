@@ -15,5 +15,6 @@ pub mod detect;
 pub mod eval;
 pub mod ground_truth;
 pub mod laser;
+pub mod merge;
 pub mod plant_map;
 pub mod render;

@@ -2,7 +2,8 @@
 //!
 //! Leaves: the excess-green index on chromaticity, `(2G - R - B) / (R + G +
 //! B)`, is independent of brightness and shifts little under a colour cast;
-//! its threshold is Otsu's on the frame, clamped into
+//! its threshold is Otsu's over the greenish pixels (excess green > 0) of
+//! the frame, clamped into
 //! [`DetectParams::exg_band`] so that a frame with few or no leaves does not
 //! invent any. Pixels darker than a floor are never leaves (chromaticity is
 //! noise there).
@@ -88,17 +89,43 @@ pub fn excess_green(bgr: &Mat) -> Result<Mat, DetectError> {
     Ok(e8)
 }
 
+/// Otsu's threshold over the histogram bins at or above `from` (the
+/// greenish pixels only: blue mats, black pots and shadows below `from`
+/// would otherwise split off first and leave bench and soil with the
+/// leaves).
+pub fn otsu_above(values: &[u8], from: usize) -> f64 {
+    let mut hist = [0f64; 256];
+    for v in values {
+        hist[*v as usize] += 1.0;
+    }
+    let bins = &hist[from.min(255)..];
+    let total: f64 = bins.iter().sum();
+    if total < 1.0 {
+        return 255.0;
+    }
+    let sum_all: f64 = bins.iter().enumerate().map(|(i, h)| i as f64 * h).sum();
+    let (mut w0, mut s0, mut best, mut arg) = (0.0, 0.0, -1.0, 0usize);
+    for (i, h) in bins.iter().enumerate() {
+        w0 += h;
+        s0 += i as f64 * h;
+        let w1 = total - w0;
+        if w0 < 1.0 || w1 < 1.0 {
+            continue;
+        }
+        let (m0, m1) = (s0 / w0, (sum_all - s0) / w1);
+        let between = w0 * w1 * (m0 - m1) * (m0 - m1);
+        if between > best {
+            best = between;
+            arg = i;
+        }
+    }
+    (from + arg) as f64 + 0.5
+}
+
 /// Leaf, flower and canopy masks of a working-resolution BGR frame.
 pub fn compute(small: &Mat, p: &DetectParams) -> Result<Masks, DetectError> {
     let e8 = excess_green(small)?;
-    let mut tmp = Mat::default();
-    let otsu = imgproc::threshold(
-        &e8,
-        &mut tmp,
-        0.0,
-        255.0,
-        imgproc::THRESH_BINARY | imgproc::THRESH_OTSU,
-    )?;
+    let otsu = otsu_above(e8.data_bytes()?, exg_to_u8(0.0).round() as usize);
     let otsu_exg = (otsu - EXG_BETA) / EXG_ALPHA;
     let t = otsu_exg.clamp(p.exg_band.0, p.exg_band.1);
     let mut leaf = Mat::default();
@@ -157,14 +184,17 @@ pub fn flower_colours(small: &Mat) -> Result<Mat, DetectError> {
     Ok(out)
 }
 
-/// Estimate the pot radius (working px) from the canopy blobs when none is
-/// given: the median equivalent radius of the sizeable blobs, divided by a
-/// typical canopy/pot ratio of 1.3.
+/// Estimate the pot radius (working px) when none is given. Pots stand on
+/// a grid, so when there are several canopy blobs (after a closing that
+/// joins leaves split by their petioles) the radius is 0.42 times the median
+/// nearest-neighbour spacing of the sizeable blobs; with fewer blobs, the
+/// median equivalent radius over a typical canopy/pot ratio of 1.3.
 pub fn estimate_pot_radius(m: &Masks) -> Result<Option<f64>, DetectError> {
     let mut labels = Mat::default();
     let mut stats = Mat::default();
     let mut cents = Mat::default();
-    let merged = morph(&m.canopy, imgproc::MORPH_CLOSE, 3)?;
+    let join = (f64::from(m.canopy.cols().min(m.canopy.rows())) * 0.015).max(2.0) as i32;
+    let merged = morph(&m.canopy, imgproc::MORPH_CLOSE, join)?;
     let n = imgproc::connected_components_with_stats(
         &merged,
         &mut labels,
@@ -174,16 +204,33 @@ pub fn estimate_pot_radius(m: &Masks) -> Result<Option<f64>, DetectError> {
         core::CV_32S,
     )?;
     let min_area = f64::from(m.canopy.cols() * m.canopy.rows()) / 4000.0;
-    let mut radii = Vec::new();
+    let mut blobs = Vec::new();
     for i in 1..n {
         let area = f64::from(*stats.at_2d::<i32>(i, imgproc::CC_STAT_AREA)?);
         if area >= min_area {
-            radii.push((area / std::f64::consts::PI).sqrt());
+            blobs.push((area, *cents.at_2d::<f64>(i, 0)?, *cents.at_2d::<f64>(i, 1)?));
         }
     }
-    if radii.is_empty() {
+    if blobs.is_empty() {
         return Ok(None);
     }
-    radii.sort_by(f64::total_cmp);
-    Ok(Some((radii[radii.len() / 2] / 1.3).max(3.0)))
+    let mut areas: Vec<f64> = blobs.iter().map(|b| b.0).collect();
+    areas.sort_by(f64::total_cmp);
+    let med_area = areas[areas.len() / 2];
+    let big: Vec<&(f64, f64, f64)> = blobs.iter().filter(|b| b.0 >= 0.25 * med_area).collect();
+    let by_size = ((med_area / std::f64::consts::PI).sqrt() / 1.3).max(3.0);
+    if big.len() < 4 {
+        return Ok(Some(by_size));
+    }
+    let mut nn: Vec<f64> = big
+        .iter()
+        .map(|a| {
+            big.iter()
+                .filter(|b| !std::ptr::eq(*a, **b))
+                .map(|b| (a.1 - b.1).hypot(a.2 - b.2))
+                .fold(f64::INFINITY, f64::min)
+        })
+        .collect();
+    nn.sort_by(f64::total_cmp);
+    Ok(Some((0.42 * nn[nn.len() / 2]).max(by_size).max(3.0)))
 }

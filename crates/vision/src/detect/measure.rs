@@ -156,8 +156,14 @@ fn weighted_peak(
 ) -> Result<(f64, f64), DetectError> {
     let d = density.data_typed::<f32>()?;
     let rr = radius.max(1.0);
-    let (x0, x1) = ((peak.0 - rr).floor().max(0.0) as usize, ((peak.0 + rr).ceil() as usize).min(w - 1));
-    let (y0, y1) = ((peak.1 - rr).floor().max(0.0) as usize, ((peak.1 + rr).ceil() as usize).min(h - 1));
+    let (x0, x1) = (
+        (peak.0 - rr).floor().max(0.0) as usize,
+        ((peak.0 + rr).ceil() as usize).min(w - 1),
+    );
+    let (y0, y1) = (
+        (peak.1 - rr).floor().max(0.0) as usize,
+        ((peak.1 + rr).ceil() as usize).min(h - 1),
+    );
     let pv = d[peak.1 as usize * w + peak.0 as usize];
     let (mut s, mut sx, mut sy) = (0.0, 0.0, 0.0);
     for y in y0..=y1 {
@@ -241,7 +247,14 @@ fn count_flowers(
     let mut lab = Mat::default();
     let mut stats = Mat::default();
     let mut cents = Mat::default();
-    let n = imgproc::connected_components_with_stats(&sub, &mut lab, &mut stats, &mut cents, 8, core::CV_32S)?;
+    let n = imgproc::connected_components_with_stats(
+        &sub,
+        &mut lab,
+        &mut stats,
+        &mut cents,
+        8,
+        core::CV_32S,
+    )?;
     let min_area = (std::f64::consts::PI * (0.07 * r).powi(2)).max(2.0);
     let mut areas = Vec::new();
     for i in 1..n {
@@ -317,7 +330,11 @@ pub fn free_directions(
         }
         if !free[s] || k == SECTORS {
             if run >= min_run {
-                let last = if free[s] { s } else { (s + SECTORS - 1) % SECTORS };
+                let last = if free[s] {
+                    s
+                } else {
+                    (s + SECTORS - 1) % SECTORS
+                };
                 let mid = last as f64 + 0.5 - run as f64 / 2.0;
                 out.push((mid * step).rem_euclid(360.0));
             }

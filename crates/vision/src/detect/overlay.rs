@@ -28,7 +28,15 @@ pub fn draw(bgr: &Mat, d: &FrameDetections, ids: &[String]) -> Result<Mat, Detec
         }
         let c = pt(p.center_px);
         let pr = p.pot_radius_px.unwrap_or(d.pot_radius_px_used);
-        imgproc::circle(&mut m, c, pr.round() as i32, yellow, th, imgproc::LINE_AA, 0)?;
+        imgproc::circle(
+            &mut m,
+            c,
+            pr.round() as i32,
+            yellow,
+            th,
+            imgproc::LINE_AA,
+            0,
+        )?;
         imgproc::circle(
             &mut m,
             c,
@@ -38,7 +46,15 @@ pub fn draw(bgr: &Mat, d: &FrameDetections, ids: &[String]) -> Result<Mat, Detec
             imgproc::LINE_AA,
             0,
         )?;
-        imgproc::draw_marker(&mut m, c, yellow, imgproc::MARKER_CROSS, 8 * th, th, imgproc::LINE_AA)?;
+        imgproc::draw_marker(
+            &mut m,
+            c,
+            yellow,
+            imgproc::MARKER_CROSS,
+            8 * th,
+            th,
+            imgproc::LINE_AA,
+        )?;
         for a in &p.free_directions_deg {
             let r = a.to_radians();
             let tip = [
@@ -47,12 +63,10 @@ pub fn draw(bgr: &Mat, d: &FrameDetections, ids: &[String]) -> Result<Mat, Detec
             ];
             imgproc::arrowed_line(&mut m, c, pt(tip), white, th, imgproc::LINE_AA, 0, 0.2)?;
         }
-        let label = format!(
-            "{} f{} {:.2}",
-            ids.get(k).map(String::as_str).unwrap_or("?"),
-            p.flowers,
-            p.confidence
-        );
+        // The short id: its last dash-separated part.
+        let id = ids.get(k).map(String::as_str).unwrap_or("?");
+        let short = id.rsplit('-').next().unwrap_or(id);
+        let label = format!("{short} f{}", p.flowers);
         imgproc::put_text(
             &mut m,
             &label,
@@ -99,4 +113,24 @@ pub fn draw(bgr: &Mat, d: &FrameDetections, ids: &[String]) -> Result<Mat, Detec
         )?;
     }
     Ok(m)
+}
+
+/// Read `image`, draw the detections and write the overlay PNG to `out`.
+pub fn write_png(
+    image: &std::path::Path,
+    out: &std::path::Path,
+    d: &FrameDetections,
+    ids: &[String],
+) -> Result<(), DetectError> {
+    let img = super::read_image(image)?;
+    let m = draw(&img, d, ids)?;
+    let shown = out.display().to_string();
+    let ok = opencv::imgcodecs::imwrite(&shown, &m, &Vector::new())?;
+    if !ok {
+        return Err(DetectError::Read {
+            path: shown,
+            reason: "cannot write the overlay".into(),
+        });
+    }
+    Ok(())
 }

@@ -65,19 +65,50 @@ fn fit_rim(
     let mut grey = Mat::default();
     imgproc::cvt_color(&roi, &mut grey, imgproc::COLOR_BGR2GRAY, 0)?;
     let mut blur = Mat::default();
-    imgproc::gaussian_blur(&grey, &mut blur, core::Size::new(5, 5), 1.2, 1.2, core::BORDER_REPLICATE)?;
+    imgproc::gaussian_blur(
+        &grey,
+        &mut blur,
+        core::Size::new(5, 5),
+        1.2,
+        1.2,
+        core::BORDER_REPLICATE,
+    )?;
     let mut edges = Mat::default();
     imgproc::canny(&blur, &mut edges, 25.0, 70.0, 3, true)?;
     let mut gx = Mat::default();
     let mut gy = Mat::default();
-    imgproc::sobel(&blur, &mut gx, CV_16S, 1, 0, 3, 1.0, 0.0, core::BORDER_REPLICATE)?;
-    imgproc::sobel(&blur, &mut gy, CV_16S, 0, 1, 3, 1.0, 0.0, core::BORDER_REPLICATE)?;
+    imgproc::sobel(
+        &blur,
+        &mut gx,
+        CV_16S,
+        1,
+        0,
+        3,
+        1.0,
+        0.0,
+        core::BORDER_REPLICATE,
+    )?;
+    imgproc::sobel(
+        &blur,
+        &mut gy,
+        CV_16S,
+        0,
+        1,
+        3,
+        1.0,
+        0.0,
+        core::BORDER_REPLICATE,
+    )?;
     let rw = rect.width as usize;
     let e = edges.data_bytes()?;
     let gxs = gx.data_typed::<i16>()?;
     let gys = gy.data_typed::<i16>()?;
     let canopy = match m {
-        Some(m) => Some((m.canopy.data_bytes()?, m.canopy.cols() as usize, m.canopy.rows() as usize)),
+        Some(m) => Some((
+            m.canopy.data_bytes()?,
+            m.canopy.cols() as usize,
+            m.canopy.rows() as usize,
+        )),
         None => None,
     };
     let mut pts: Vec<(f64, f64)> = Vec::new();
@@ -118,7 +149,11 @@ fn fit_rim(
     let mut c = (guess[0], guess[1], r);
     let mut weights = vec![1.0f64; pts.len()];
     for it in 0..8 {
-        let scale = if it < 2 { 0.25 * r } else { (0.06 * r).max(1.5) };
+        let scale = if it < 2 {
+            0.25 * r
+        } else {
+            (0.06 * r).max(1.5)
+        };
         for (k, p) in pts.iter().enumerate() {
             let res = ((p.0 - c.0).hypot(p.1 - c.1) - c.2) / scale;
             weights[k] = if res.abs() < 1.0 {
@@ -138,7 +173,9 @@ fn fit_rim(
     for p in &pts {
         if ((p.0 - c.0).hypot(p.1 - c.1) - c.2).abs() < tol {
             support += 1;
-            let a = (p.1 - c.1).atan2(p.0 - c.0).rem_euclid(std::f64::consts::TAU);
+            let a = (p.1 - c.1)
+                .atan2(p.0 - c.0)
+                .rem_euclid(std::f64::consts::TAU);
             octants[((a / std::f64::consts::TAU * 8.0) as usize).min(7)] = true;
         }
     }
@@ -204,7 +241,14 @@ pub fn empty_pots(
     let mut grey = Mat::default();
     imgproc::cvt_color(small, &mut grey, imgproc::COLOR_BGR2GRAY, 0)?;
     let mut blur = Mat::default();
-    imgproc::gaussian_blur(&grey, &mut blur, core::Size::new(5, 5), 1.0, 1.0, core::BORDER_REPLICATE)?;
+    imgproc::gaussian_blur(
+        &grey,
+        &mut blur,
+        core::Size::new(5, 5),
+        1.0,
+        1.0,
+        core::BORDER_REPLICATE,
+    )?;
     let mut circles = Vector::<core::Vec3f>::new();
     imgproc::hough_circles(
         &blur,

@@ -73,7 +73,7 @@ pub fn split(m: &Masks, r: f64, p: &DetectParams) -> Result<Segmentation, Detect
     // centred on the window.
     let min_area = p.min_canopy_fraction * std::f64::consts::PI * r * r;
     let a_min = min_area / std::f64::consts::PI;
-    let floor = (1.0 - (-a_min / (2.0 * sigma * sigma)).exp()) * 0.8;
+    let floor = (1.0 - (-a_min / (2.0 * sigma * sigma)).exp()) * 0.5;
     let mut cands: Vec<(f64, f64, f64)> = Vec::new();
     for y in 0..h as usize {
         for x in 0..w as usize {
@@ -152,8 +152,8 @@ fn flood(markers: &mut Mat, density: &Mat, w: usize, h: usize) -> Result<(), Det
     let key = |i: usize| (dens[i].clamp(0.0, 1.0) * 65535.0) as u32;
     let mut heap = BinaryHeap::new();
     let mut seq = 0u64;
-    for i in 0..w * h {
-        if lab[i] >= 2 {
+    for (i, l) in lab.iter().enumerate().take(w * h) {
+        if *l >= 2 {
             heap.push((key(i), Reverse(seq), i));
             seq += 1;
         }

@@ -1,0 +1,507 @@
+//! Merging detections from overlapping views of one pallet into one plant
+//! map in the base frame.
+//!
+//! 1. Every plant detection's pot centre is mapped through its view's
+//!    camera to the rim plane (a first position) and kept with its ray.
+//! 2. Detections are clustered by base-frame distance (single linkage with a
+//!    gate of [`MergeParams::gate_factor`] times the pot radius; two
+//!    detections of the same view never join), so no plant appears twice
+//!    and none is lost at the seams.
+//! 3. A cluster seen from two or more camera positions is triangulated
+//!    (the point nearest to all rays, weighted), which gives the rim height
+//!    as well; a single view keeps the rim-plane point.
+//! 4. The canopy radius and free directions come from the view where the
+//!    plant is most central and not clipped by the image border (a clipped
+//!    canopy never shrinks the radius: unclipped views win, and among
+//!    clipped ones the largest). Positions are confidence-weighted.
+//! 5. The canopy height comes from the laser where its spot hit a plant's
+//!    canopy (triangulated against the laser beam), else from a default.
+
+use nalgebra::{Matrix3, Point3, Vector3};
+use serra_motion::kinematics::Position;
+
+use crate::camera_model::CameraView;
+use crate::detect::FrameDetections;
+use crate::laser::triangulate;
+use crate::plant_map::{MappedPlant, PlantMap};
+
+/// Parameters of the merge.
+#[derive(Debug, Clone)]
+pub struct MergeParams {
+    /// The rim plane (base-frame x, mm) used before triangulation.
+    pub rim_x: f64,
+    /// Pot rim radius (mm) when a view did not measure it.
+    pub pot_radius_mm: f64,
+    /// Canopy height above the rim (mm) when the laser did not measure it.
+    pub canopy_height_mm: f64,
+    /// Cluster gate as a multiple of the pot radius.
+    pub gate_factor: f64,
+    /// Accept a triangulated rim height only within this band around
+    /// `rim_x` (mm).
+    pub rim_band_mm: f64,
+    /// Prefix of the plant ids (`<prefix>-NN`).
+    pub id_prefix: String,
+}
+
+impl Default for MergeParams {
+    fn default() -> Self {
+        Self {
+            rim_x: -510.0,
+            pot_radius_mm: 65.0,
+            canopy_height_mm: 100.0,
+            gate_factor: 1.0,
+            rim_band_mm: 60.0,
+            id_prefix: "P".into(),
+        }
+    }
+}
+
+/// One view: its camera placement and its detections.
+#[derive(Debug, Clone)]
+pub struct View {
+    /// Name (the image file), for reports.
+    pub name: String,
+    /// The camera at the view's pose.
+    pub camera: CameraView,
+    /// What was detected.
+    pub detections: FrameDetections,
+}
+
+#[derive(Debug, Clone)]
+struct Obs {
+    view: usize,
+    plant: usize,
+    at_rim: Vector3<f64>,
+    ray_o: Vector3<f64>,
+    ray_d: Vector3<f64>,
+    weight: f64,
+    centrality: f64,
+    clipped: bool,
+}
+
+/// Map a pixel offset direction at `c` (image deg) to a base-frame azimuth
+/// (deg, 0 = +z, 90 = +y) on the plane `x`.
+pub fn base_azimuth(view: &CameraView, c: [f64; 2], image_deg: f64, x: f64) -> Option<f64> {
+    let a = image_deg.to_radians();
+    let q = [c[0] + 20.0 * a.cos(), c[1] + 20.0 * a.sin()];
+    let p0 = view.pixel_to_plane(c, x)?;
+    let p1 = view.pixel_to_plane(q, x)?;
+    let (dy, dz) = (p1.y - p0.y, p1.z - p0.z);
+    Some(dy.atan2(dz).to_degrees().rem_euclid(360.0))
+}
+
+/// Millimetres per pixel near pixel `c` on the plane `x`.
+pub fn local_scale(view: &CameraView, c: [f64; 2], x: f64) -> Option<f64> {
+    let p0 = view.pixel_to_plane(c, x)?;
+    let p1 = view.pixel_to_plane([c[0] + 1.0, c[1]], x)?;
+    let p2 = view.pixel_to_plane([c[0], c[1] + 1.0], x)?;
+    Some(0.5 * (p0.distance(&p1) + p0.distance(&p2)))
+}
+
+/// Merge the views into one plant map.
+pub fn merge(views: &[View], p: &MergeParams) -> PlantMap {
+    let mut obs = Vec::new();
+    for (vi, v) in views.iter().enumerate() {
+        let d = &v.detections;
+        let (w, h) = (f64::from(d.width), f64::from(d.height));
+        for (pi, det) in d.plants.iter().enumerate() {
+            let Some(ray) = v.camera.pixel_ray(det.center_px) else {
+                continue;
+            };
+            let Some((_, at_rim)) = ray.hit_plane_x(p.rim_x) else {
+                continue;
+            };
+            let (du, dv) = (det.center_px[0] / w - 0.5, det.center_px[1] / h - 0.5);
+            let centrality = 1.0 - (du.hypot(dv) / std::f64::consts::FRAC_1_SQRT_2).min(1.0);
+            obs.push(Obs {
+                view: vi,
+                plant: pi,
+                at_rim,
+                ray_o: ray.origin,
+                ray_d: ray.dir,
+                weight: det.confidence.max(0.05) * (0.2 + centrality),
+                centrality,
+                clipped: det.clipped,
+            });
+        }
+    }
+    let gate = p.gate_factor * p.pot_radius_mm;
+    let clusters = cluster(&obs, gate);
+    let mut plants = Vec::new();
+    for c in clusters {
+        let members: Vec<&Obs> = c.iter().map(|&i| &obs[i]).collect();
+        plants.push(summarise(views, &members, p));
+    }
+    // Reading order: along the belt (y), then across it (z).
+    plants.sort_by(|a: &MappedPlant, b| {
+        let row = |m: &MappedPlant| (m.position.y / (2.0 * p.pot_radius_mm)).round();
+        row(a)
+            .total_cmp(&row(b))
+            .then(a.position.z.total_cmp(&b.position.z))
+    });
+    for (k, m) in plants.iter_mut().enumerate() {
+        m.id = format!("{}-{:02}", p.id_prefix, k + 1);
+    }
+    let empty_pots = merge_empty(views, p, &plants);
+    PlantMap { plants, empty_pots }
+}
+
+/// Single-linkage clusters within `gate` (mm), never two of one view.
+fn cluster(obs: &[Obs], gate: f64) -> Vec<Vec<usize>> {
+    let mut pairs = Vec::new();
+    for i in 0..obs.len() {
+        for j in i + 1..obs.len() {
+            let d = (obs[i].at_rim - obs[j].at_rim).norm();
+            if d < gate && obs[i].view != obs[j].view {
+                pairs.push((d, i, j));
+            }
+        }
+    }
+    pairs.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut members: Vec<Vec<usize>> = (0..obs.len()).map(|i| vec![i]).collect();
+    let mut owner: Vec<usize> = (0..obs.len()).collect();
+    for (_, i, j) in pairs {
+        let (a, b) = (owner[i], owner[j]);
+        if a == b {
+            continue;
+        }
+        let clash = members[a]
+            .iter()
+            .any(|&x| members[b].iter().any(|&y| obs[x].view == obs[y].view));
+        if clash {
+            continue;
+        }
+        let moved = std::mem::take(&mut members[b]);
+        for &m in &moved {
+            owner[m] = a;
+        }
+        members[a].extend(moved);
+    }
+    members.into_iter().filter(|m| !m.is_empty()).collect()
+}
+
+/// The weighted point nearest to all rays, or `None` when they are
+/// (nearly) parallel.
+fn nearest_to_rays(rays: &[(Vector3<f64>, Vector3<f64>, f64)]) -> Option<Vector3<f64>> {
+    let mut a = Matrix3::zeros();
+    let mut b = Vector3::zeros();
+    for (o, d, w) in rays {
+        let m = Matrix3::identity() - d * d.transpose();
+        a += *w * m;
+        b += *w * m * o;
+    }
+    let e = a.symmetric_eigen();
+    if e.eigenvalues.min() < 1e-4 * e.eigenvalues.max() {
+        return None;
+    }
+    a.lu().solve(&b)
+}
+
+fn summarise(views: &[View], members: &[&Obs], p: &MergeParams) -> MappedPlant {
+    let wsum: f64 = members.iter().map(|o| o.weight).sum();
+    let mut pos = members
+        .iter()
+        .fold(Vector3::zeros(), |acc, o| acc + o.at_rim * o.weight)
+        / wsum;
+    if members.len() >= 2 {
+        let rays: Vec<_> = members
+            .iter()
+            .map(|o| (o.ray_o, o.ray_d, o.weight))
+            .collect();
+        let spread = members
+            .iter()
+            .map(|o| (o.ray_o - members[0].ray_o).norm())
+            .fold(0.0, f64::max);
+        if spread > 20.0 {
+            if let Some(x) = nearest_to_rays(&rays) {
+                if (x.x - p.rim_x).abs() <= p.rim_band_mm {
+                    pos = x;
+                }
+            }
+        }
+    }
+    // The best view: unclipped first, then the most central.
+    let best = members
+        .iter()
+        .max_by(|a, b| {
+            (!a.clipped, a.centrality)
+                .partial_cmp(&(!b.clipped, b.centrality))
+                .unwrap_or(std::cmp::Ordering::Equal)
+        })
+        .copied()
+        .unwrap_or(members[0]);
+    let det = |o: &Obs| &views[o.view].detections.plants[o.plant];
+    let cam = |o: &Obs| &views[o.view].camera;
+    let scale = |o: &Obs| local_scale(cam(o), det(o).center_px, pos.x).unwrap_or(0.6);
+    let unclipped: Vec<&&Obs> = members.iter().filter(|o| !o.clipped).collect();
+    let canopy_r = if unclipped.is_empty() {
+        members
+            .iter()
+            .map(|o| det(o).canopy_radius_px * scale(o))
+            .fold(0.0, f64::max)
+    } else {
+        let mut v: Vec<f64> = unclipped
+            .iter()
+            .map(|o| det(o).canopy_radius_px * scale(o))
+            .collect();
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let pot_rs: Vec<f64> = members
+        .iter()
+        .filter_map(|o| det(o).pot_radius_px.map(|r| r * scale(o)))
+        .collect();
+    let pot_r = if pot_rs.is_empty() {
+        p.pot_radius_mm
+    } else {
+        pot_rs.iter().sum::<f64>() / pot_rs.len() as f64
+    };
+    let bd = det(best);
+    let free: Vec<f64> = bd
+        .free_directions_deg
+        .iter()
+        .filter_map(|a| base_azimuth(cam(best), bd.center_px, *a, pos.x))
+        .collect();
+    let canopy_center = cam(best)
+        .pixel_to_plane(bd.canopy_center_px, pos.x)
+        .filter(Position::is_finite);
+    let canopy_h = canopy_height_from_laser(views, members, pos.x).unwrap_or(p.canopy_height_mm);
+    let conf = members
+        .iter()
+        .map(|o| det(o).confidence)
+        .fold(0.0, f64::max);
+    let mut views_seen: Vec<usize> = members.iter().map(|o| o.view).collect();
+    views_seen.dedup();
+    MappedPlant {
+        id: String::new(),
+        position: Position::from_vector(pos),
+        pot_radius_mm: pot_r.max(1.0),
+        canopy_radius_mm: canopy_r.max(pot_r * 0.5).max(1.0),
+        canopy_height_mm: canopy_h.max(0.0),
+        free_directions_deg: free,
+        pallet: None,
+        canopy_center,
+        flowers: Some(bd.flowers),
+        confidence: Some(conf.clamp(0.0, 1.0)),
+        views: Some(views_seen.len() as u32),
+    }
+}
+
+/// Canopy height above the rim from a laser spot that fell on this plant's
+/// canopy in one of its views (triangulated), if any.
+fn canopy_height_from_laser(views: &[View], members: &[&Obs], rim_x: f64) -> Option<f64> {
+    let mut best: Option<f64> = None;
+    for o in members {
+        let v = &views[o.view];
+        let Some(spot) = v.detections.laser_spot else {
+            continue;
+        };
+        let d = &v.detections.plants[o.plant];
+        let du = spot.center_px[0] - d.center_px[0];
+        let dv = spot.center_px[1] - d.center_px[1];
+        if du.hypot(dv) > 0.8 * d.canopy_radius_px || !inside(&d.outline, spot.center_px) {
+            continue;
+        }
+        let Some(ray) = v.camera.pixel_ray(spot.center_px) else {
+            continue;
+        };
+        let beam = v.camera.laser_ray();
+        let Some((pt, gap)) = triangulate(
+            Point3::from(ray.origin),
+            ray.dir,
+            Point3::from(beam.origin),
+            beam.dir,
+        ) else {
+            continue;
+        };
+        if gap > 10.0 {
+            continue;
+        }
+        let h = pt.x - rim_x;
+        if h > 5.0 && best.map(|b| h > b).unwrap_or(true) {
+            best = Some(h);
+        }
+    }
+    best
+}
+
+/// Point in polygon (even-odd rule).
+fn inside(poly: &[[f64; 2]], p: [f64; 2]) -> bool {
+    let mut c = false;
+    let n = poly.len();
+    for i in 0..n {
+        let (a, b) = (poly[i], poly[(i + n - 1) % n]);
+        if (a[1] > p[1]) != (b[1] > p[1]) {
+            let x = a[0] + (p[1] - a[1]) * (b[0] - a[0]) / (b[1] - a[1]);
+            if p[0] < x {
+                c = !c;
+            }
+        }
+    }
+    c
+}
+
+/// Empty pots of all views, clustered, away from every plant.
+fn merge_empty(views: &[View], p: &MergeParams, plants: &[MappedPlant]) -> Vec<Position> {
+    let mut pts: Vec<Vector3<f64>> = Vec::new();
+    for v in views {
+        for e in &v.detections.empty_pots {
+            if let Some(q) = v.camera.pixel_to_plane(e.center_px, p.rim_x) {
+                pts.push(q.to_vector());
+            }
+        }
+    }
+    let gate = p.gate_factor * p.pot_radius_mm;
+    let mut out: Vec<(Vector3<f64>, usize)> = Vec::new();
+    for q in pts {
+        if plants
+            .iter()
+            .any(|m| (m.position.y - q.y).hypot(m.position.z - q.z) < gate)
+        {
+            continue;
+        }
+        match out.iter_mut().find(|(c, _)| (c - q).norm() < gate) {
+            Some((c, n)) => {
+                *c = (*c * *n as f64 + q) / (*n as f64 + 1.0);
+                *n += 1;
+            }
+            None => out.push((q, 1)),
+        }
+    }
+    out.into_iter()
+        .map(|(c, _)| Position::from_vector(c))
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::camera_model::CameraModel;
+    use crate::detect::PlantDetection;
+    use serra_motion::RobotModel;
+
+    fn view_at(y: f64, z: f64) -> CameraView {
+        let m = CameraModel::nominal();
+        let robot = RobotModel::nominal();
+        let u = m.survey_commands(&robot, y, z).unwrap();
+        m.view_for_commands(&robot, u).unwrap()
+    }
+
+    fn detection(v: &CameraView, p: &Position, r_mm: f64) -> Option<PlantDetection> {
+        let px = v.project(p)?;
+        if !v.model.in_image(px) {
+            return None;
+        }
+        let s = local_scale(v, px, p.x).unwrap();
+        let (w, h) = (
+            f64::from(v.model.intrinsics.width),
+            f64::from(v.model.intrinsics.height),
+        );
+        let cr = r_mm / s;
+        let clipped = px[0] < cr || px[1] < cr || px[0] > w - cr || px[1] > h - cr;
+        // A clipped canopy looks smaller.
+        let seen = if clipped { cr * 0.6 } else { cr };
+        Some(PlantDetection {
+            center_px: px,
+            pot_radius_px: Some(65.0 / s),
+            canopy_center_px: px,
+            canopy_radius_px: seen,
+            canopy_area_px: std::f64::consts::PI * seen * seen,
+            outline: vec![],
+            flowers: 1,
+            free_directions_deg: vec![0.0],
+            confidence: 0.9,
+            clipped,
+        })
+    }
+
+    #[test]
+    fn overlapping_views_give_each_plant_once_with_its_height() {
+        // A 3 x 5 grid at rim height -505, seen from 4 overlapping views.
+        let truth: Vec<Position> = (0..3)
+            .flat_map(|r| {
+                (0..5).map(move |c| {
+                    Position::new(-505.0, (r as f64 - 1.0) * 180.0, 640.0 + c as f64 * 180.0)
+                })
+            })
+            .collect();
+        let views: Vec<View> = [(0.0, 800.0), (0.0, 1050.0), (0.0, 1200.0), (60.0, 950.0)]
+            .iter()
+            .enumerate()
+            .map(|(k, &(y, z))| {
+                let cam = view_at(y, z);
+                let plants: Vec<PlantDetection> = truth
+                    .iter()
+                    .filter_map(|p| detection(&cam, p, 110.0))
+                    .collect();
+                View {
+                    name: format!("v{k}"),
+                    camera: cam,
+                    detections: FrameDetections {
+                        width: 1280,
+                        height: 960,
+                        pot_radius_px_used: 110.0,
+                        plants,
+                        empty_pots: vec![],
+                        laser_spot: None,
+                    },
+                }
+            })
+            .collect();
+        let seen: usize = views.iter().map(|v| v.detections.plants.len()).sum();
+        assert!(seen > truth.len(), "views must overlap");
+        let map = merge(&views, &MergeParams::default());
+        map.validate("merged").unwrap();
+        let covered: Vec<&Position> = truth
+            .iter()
+            .filter(|p| {
+                views
+                    .iter()
+                    .any(|v| detection(&v.camera, p, 110.0).is_some())
+            })
+            .collect();
+        assert_eq!(map.plants.len(), covered.len());
+        for t in covered {
+            let m = map
+                .plants
+                .iter()
+                .min_by(|a, b| a.position.distance(t).total_cmp(&b.position.distance(t)))
+                .unwrap();
+            // Triangulated where seen twice; on the assumed rim plane otherwise.
+            let err = if m.views.unwrap_or(0) >= 2 {
+                m.position.distance(t)
+            } else {
+                0.1 * (m.position.y - t.y).hypot(m.position.z - t.z)
+            };
+            assert!(err < 0.5, "{:?} vs {t:?} ({:?} views)", m.position, m.views);
+            // A clipped view must not shrink the radius when any view has it whole.
+            let whole = views.iter().any(|v| {
+                detection(&v.camera, t, 110.0)
+                    .map(|d| !d.clipped)
+                    .unwrap_or(false)
+            });
+            if whole {
+                assert!(
+                    (m.canopy_radius_mm - 110.0).abs() < 2.0,
+                    "{}",
+                    m.canopy_radius_mm
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn azimuth_follows_the_base_frame_convention() {
+        let v = view_at(0.0, 1000.0);
+        let c = v.project(&Position::new(-510.0, 0.0, 1000.0)).unwrap();
+        // Find the image direction of +z and of +y.
+        let pz = v.project(&Position::new(-510.0, 0.0, 1050.0)).unwrap();
+        let py = v.project(&Position::new(-510.0, 50.0, 1000.0)).unwrap();
+        let az = (pz[1] - c[1]).atan2(pz[0] - c[0]).to_degrees();
+        let ay = (py[1] - c[1]).atan2(py[0] - c[0]).to_degrees();
+        let bz = base_azimuth(&v, c, az, -510.0).unwrap();
+        let by = base_azimuth(&v, c, ay, -510.0).unwrap();
+        assert!(bz.min(360.0 - bz) < 0.5, "{bz}");
+        assert!((by - 90.0).abs() < 0.5, "{by}");
+    }
+}

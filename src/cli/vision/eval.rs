@@ -1,0 +1,144 @@
+//! `serra vision eval`: the detector against the ground truth of fixtures.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use serra_motion::RobotModel;
+use serra_vision::detect::{self, Detector};
+use serra_vision::eval::{evaluate_frame, summarise, FrameEval, Stats};
+use serra_vision::ground_truth::GroundTruth;
+
+use super::{expand_images, progress, sidecar_path, BaseMapper};
+use crate::cli::detect::{params_from, DEFAULT_POT_DIAMETER_MM};
+use crate::cli::input_error;
+
+/// Arguments of `serra vision eval`.
+#[derive(clap::Args)]
+pub struct EvalArgs {
+    /// Folder of images with ground-truth JSON beside each (same stem).
+    #[arg(long)]
+    pub fixtures: PathBuf,
+    /// Print the summary (and per-frame results) as JSON.
+    #[arg(long)]
+    pub json: bool,
+    /// Pot rim diameter (mm) the detector expects.
+    #[arg(long, default_value_t = DEFAULT_POT_DIAMETER_MM)]
+    pub pot_diameter_mm: f64,
+    /// Pot height (mm) above the bench for the expected rim plane.
+    #[arg(long, default_value_t = 110.0)]
+    pub pot_height_mm: f64,
+}
+
+fn fmt_stats(s: &Stats, unit: &str) -> String {
+    format!(
+        "median {:.3} {unit}, p95 {:.3} {unit}, max {:.3} {unit} (n = {})",
+        s.median, s.p95, s.max, s.n
+    )
+}
+
+/// Run `serra vision eval`.
+pub fn run(a: EvalArgs) -> anyhow::Result<ExitCode> {
+    if !a.fixtures.is_dir() {
+        return Err(input_error(format!(
+            "--fixtures {}: not a folder",
+            a.fixtures.display()
+        )));
+    }
+    let images = expand_images(std::slice::from_ref(&a.fixtures))?;
+    let robot = RobotModel::nominal();
+    let base = params_from(None, Some(a.pot_diameter_mm))?;
+    let bar = progress(images.len() as u64, "eval");
+    let mut frames: Vec<FrameEval> = Vec::new();
+    let mut failed = 0;
+    for img in &images {
+        bar.inc(1);
+        let gt_path = sidecar_path(img);
+        let gt = match GroundTruth::from_file(&gt_path) {
+            Ok(g) => g,
+            Err(e) => {
+                bar.suspend(|| eprintln!("serra: error: {e}"));
+                failed += 1;
+                continue;
+            }
+        };
+        let frame = match detect::read_image(img) {
+            Ok(f) => f,
+            Err(e) => {
+                bar.suspend(|| eprintln!("serra: error: {e}"));
+                failed += 1;
+                continue;
+            }
+        };
+        let size = detect::frame_size(&frame);
+        let rim_x = gt.bench_x + a.pot_height_mm;
+        let mut p = base.clone();
+        if let Ok(m) = BaseMapper::new(&gt.camera, &robot, gt.pose.commands, size, rim_x) {
+            p.pot_radius_px = m.pixels_for_mm(0.5 * a.pot_diameter_mm);
+        }
+        let mut det = Detector::new(p).map_err(|e| input_error(e.to_string()))?;
+        let off = gt
+            .pair
+            .as_ref()
+            .map(|name| img.with_file_name(name))
+            .filter(|p| p.is_file())
+            .and_then(|p| detect::read_image(&p).ok());
+        let d = match det.detect_with_reference(&frame, off.as_ref()) {
+            Ok(d) => d,
+            Err(e) => {
+                bar.suspend(|| eprintln!("serra: error: {}: {e}", img.display()));
+                failed += 1;
+                continue;
+            }
+        };
+        let mut e = evaluate_frame(&d, &gt, &robot);
+        e.image = img.display().to_string();
+        frames.push(e);
+    }
+    bar.finish_and_clear();
+    let s = summarise(&frames);
+    if a.json {
+        let v = serde_json::json!({"summary": s, "frames": frames});
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        println!("frames            {}", s.frames);
+        println!(
+            "recall            {:.4} ({} of {})",
+            s.recall,
+            s.true_positives,
+            s.true_positives + s.misses
+        );
+        println!(
+            "precision         {:.4} ({} false positives)",
+            s.precision, s.false_positives
+        );
+        println!("pot centre        {}", fmt_stats(&s.centre_err_mm, "mm"));
+        println!("pot centre        {}", fmt_stats(&s.centre_err_px, "px"));
+        println!(
+            "canopy radius     {}",
+            fmt_stats(&s.canopy_radius_err_pct, "%")
+        );
+        println!("laser spot        {}", fmt_stats(&s.laser_err_px, "px"));
+        println!("laser spot        {}", fmt_stats(&s.laser_err_mm, "mm"));
+        println!(
+            "laser             {} missed, {} false",
+            s.laser_missed, s.laser_false
+        );
+        println!(
+            "empty pots        {} of {} found",
+            s.empty_found, s.empty_in_view
+        );
+        for f in &frames {
+            if !f.missed_ids.is_empty() || f.false_positives > 0 {
+                println!(
+                    "  {}: missed {:?}, {} false positives",
+                    f.image, f.missed_ids, f.false_positives
+                );
+            }
+        }
+    }
+    if failed > 0 {
+        eprintln!("serra: {failed} of {} images failed", images.len());
+        return Ok(ExitCode::from(2));
+    }
+    Ok(ExitCode::SUCCESS)
+}
