@@ -21,13 +21,19 @@ mod eval;
 /// Subcommands of `serra vision`.
 #[derive(clap::Subcommand)]
 pub enum Command {
+    /// Score the detector against ground truth.
+    ///
     /// Recall, precision, centre and canopy-radius errors and the laser
-    /// spot error of the detector against the ground truth beside images.
+    /// spot error against the ground-truth JSON beside each image.
     Eval(eval::EvalArgs),
-    /// Calibrate the camera (intrinsics from chessboard images, the mount on
-    /// link 2 and the pixel scale from laser-spot views at known poses).
+    /// Calibrate the camera with the laser pointer.
+    ///
+    /// Intrinsics from chessboard images, the mount on link 2 and the pixel
+    /// scale from laser-spot views at known poses.
     Calibrate(calibrate::CalibrateArgs),
-    /// Time the detector against a FarmBot-style baseline on the same images.
+    /// Time the detector against a baseline.
+    ///
+    /// A FarmBot-style pipeline on the same images, one thread each.
     Bench(bench::BenchArgs),
 }
 
