@@ -241,9 +241,16 @@ impl GroundTruth {
         })
     }
 
-    /// Write as pretty JSON.
+    /// Write as JSON (one line; outlines rounded to 0.01 px).
     pub fn write(&self, path: &Path) -> Result<(), GroundTruthError> {
-        let text = serde_json::to_string_pretty(self).map_err(|e| GroundTruthError::Parse {
+        let mut gt = self.clone();
+        for p in &mut gt.plants {
+            for q in &mut p.canopy_outline_px {
+                q[0] = (q[0] * 100.0).round() / 100.0;
+                q[1] = (q[1] * 100.0).round() / 100.0;
+            }
+        }
+        let text = serde_json::to_string(&gt).map_err(|e| GroundTruthError::Parse {
             path: path.display().to_string(),
             message: e.to_string(),
         })?;
