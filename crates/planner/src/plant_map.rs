@@ -1,1 +1,61 @@
-//! (in progress)
+//! Plant maps from a scenario's true plants (for the simulated cell, the
+//! tests and the benches), with free directions worked out from the
+//! neighbours: the azimuths where the nozzle fits at the canopy edge
+//! between the neighbouring canopies.
+
+use serra_motion::scenario::Scenario;
+use serra_vision::plant_map::{MappedPlant, PlantMap};
+
+use crate::clearance::Yz;
+
+/// The plant map of pallet `index` of a scenario, in place on the conveyor.
+/// Empty pots go to `empty_pots`. Free directions are every 15 deg azimuth
+/// where a point 15 mm outside the canopy edge is outside every other
+/// canopy inflated by `margin_mm`.
+pub fn from_scenario(s: &Scenario, index: usize, margin_mm: f64) -> PlantMap {
+    let mut plants = Vec::new();
+    let mut empty = Vec::new();
+    for p in s.placed(index) {
+        match &p.pot.plant {
+            Some(pl) => plants.push(MappedPlant {
+                id: p.pot.id.clone(),
+                position: p.rim_centre,
+                pot_radius_mm: p.pot.rim_radius_mm,
+                canopy_radius_mm: pl.canopy_radius_mm,
+                canopy_height_mm: pl.canopy_height_mm,
+                free_directions_deg: Vec::new(),
+                pallet: Some(p.pallet.to_string()),
+                canopy_center: None,
+                flowers: Some(pl.flowers),
+                confidence: Some(1.0),
+                views: None,
+            }),
+            None => empty.push(p.rim_centre),
+        }
+    }
+    set_free_directions(&mut plants, margin_mm);
+    PlantMap {
+        plants,
+        empty_pots: empty,
+    }
+}
+
+/// Fill `free_directions_deg` of every plant from its neighbours.
+pub fn set_free_directions(plants: &mut [MappedPlant], margin_mm: f64) {
+    let info: Vec<(Yz, f64)> = plants
+        .iter()
+        .map(|p| (Yz::new(p.position.y, p.position.z), p.canopy_radius_mm))
+        .collect();
+    for (i, p) in plants.iter_mut().enumerate() {
+        let (c, r) = info[i];
+        p.free_directions_deg = (0..24)
+            .map(|k| k as f64 * 15.0)
+            .filter(|&a| {
+                let e = c.offset(Yz::azimuth(a), r + 15.0);
+                info.iter()
+                    .enumerate()
+                    .all(|(j, (cj, rj))| j == i || e.dist(*cj) >= rj + margin_mm)
+            })
+            .collect();
+    }
+}

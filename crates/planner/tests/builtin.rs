@@ -1,0 +1,85 @@
+//! The planner on the simulated cell's true plants: every plant visited
+//! once or skipped with a reason, every waypoint reachable and clear.
+
+use serra_motion::kinematics::Position;
+use serra_motion::robot::RobotModel;
+use serra_motion::scenario::Scenario;
+use serra_planner::plan::{plan, PlanInput};
+use serra_planner::plant_map::from_scenario;
+use serra_planner::visit::Action;
+use serra_planner::{PlanParams, Task};
+use serra_vision::plant_map::PlantMap;
+
+fn run(map: &PlantMap, task: Task, params: &PlanParams) -> serra_planner::Plan {
+    let robot = RobotModel::nominal();
+    plan(&PlanInput {
+        map,
+        task,
+        params,
+        robot: &robot,
+        timer: None,
+    })
+    .unwrap()
+}
+
+/// Whether `p` is inside another plant's canopy footprint below its top.
+fn inside_other(map: &PlantMap, own: &str, p: &Position) -> Option<String> {
+    map.plants.iter().find_map(|q| {
+        let d = (p.y - q.position.y).hypot(p.z - q.position.z);
+        (q.id != own && d < q.canopy_radius_mm && p.x < q.position.x + q.canopy_height_mm)
+            .then(|| q.id.clone())
+    })
+}
+
+pub fn check(map: &PlantMap, plan: &serra_planner::Plan, task: Task) {
+    let robot = RobotModel::nominal();
+    let tool = robot.tool(task.tool_name()).unwrap();
+    let mut seen: Vec<&str> = plan.visits.iter().map(|v| v.plant_id.as_str()).collect();
+    seen.extend(plan.skipped.iter().map(|s| s.plant_id.as_str()));
+    seen.sort_unstable();
+    let mut ids: Vec<&str> = map.plants.iter().map(|p| p.id.as_str()).collect();
+    ids.sort_unstable();
+    assert_eq!(seen, ids, "every plant visited once or skipped");
+    for s in &plan.skipped {
+        assert!(!s.reason.is_empty());
+    }
+    for v in &plan.visits {
+        let pl = map.plants.iter().find(|p| p.id == v.plant_id).unwrap();
+        for w in &v.waypoints {
+            let pose = robot.fk(w.commands, &tool.offset).unwrap();
+            assert!(pose.position.distance(&w.position) < 1e-6, "{} FK mismatch", v.plant_id);
+            if let Some(o) = inside_other(map, &v.plant_id, &w.position) {
+                panic!("{}: waypoint {:?} inside canopy of {o}", v.plant_id, w.position);
+            }
+            if w.action == Action::Spray {
+                let d = (w.position.y - pl.position.y).hypot(w.position.z - pl.position.z);
+                assert!(d < pl.canopy_radius_mm);
+                assert!(w.position.x > pl.position.x && w.position.x < pl.position.x + pl.canopy_height_mm);
+            }
+        }
+    }
+    assert!(plan.total_s <= plan.baseline_serpentine_s + 1e-9);
+}
+
+#[test]
+fn builtin_spray_and_fertilise() {
+    let s = Scenario::builtin();
+    for pallet in 0..s.pallets.len() {
+        let map = from_scenario(&s, pallet, 10.0);
+        for task in [Task::Spray, Task::Fertilise] {
+            let p = run(&map, task, &PlanParams::default());
+            println!(
+                "pallet {pallet} {task:?}: {} visits, {} skipped, total {:.1} s, {:.0} plants/h, serpentine {:.1} s",
+                p.visits.len(),
+                p.skipped.len(),
+                p.total_s,
+                p.plants_per_hour,
+                p.baseline_serpentine_s
+            );
+            for s in &p.skipped {
+                println!("  skipped {}: {}", s.plant_id, s.reason);
+            }
+            check(&map, &p, task);
+        }
+    }
+}
