@@ -78,7 +78,10 @@ impl Clearance {
             .map(|p| Obstacle {
                 centre: Yz::new(p.position.y, p.position.z),
                 canopy_r: p.canopy_radius_mm,
-                inflated_r: p.canopy_radius_mm.max(p.pot_radius_mm + pot_margin - margin) + margin,
+                inflated_r: p
+                    .canopy_radius_mm
+                    .max(p.pot_radius_mm + pot_margin - margin)
+                    + margin,
                 top_x: p.position.x + p.canopy_height_mm,
                 pot_r: p.pot_radius_mm,
                 rim_x: p.position.x,
@@ -106,7 +109,10 @@ impl Clearance {
     }
 
     fn cell_items(&self, gy: i64, gz: i64) -> &[u32] {
-        self.grid.get(&(gy, gz)).map(|v| v.as_slice()).unwrap_or(&[])
+        self.grid
+            .get(&(gy, gz))
+            .map(|v| v.as_slice())
+            .unwrap_or(&[])
     }
 
     /// The first plant other than `own` whose space holds the point (y, z)
@@ -246,17 +252,26 @@ mod tests {
 
     #[test]
     fn points_and_segments() {
-        let plants = vec![plant("a", 0.0, 0.0, 100.0, 100.0), plant("b", 0.0, 300.0, 100.0, 150.0)];
+        let plants = vec![
+            plant("a", 0.0, 0.0, 100.0, 100.0),
+            plant("b", 0.0, 300.0, 100.0, 150.0),
+        ];
         let c = Clearance::new(&plants, 10.0, 5.0);
         assert_eq!(c.point_conflict(Yz::new(0.0, 105.0), -450.0, None), Some(0));
         assert_eq!(c.point_conflict(Yz::new(0.0, 105.0), -450.0, Some(0)), None);
         assert_eq!(c.point_conflict(Yz::new(0.0, 105.0), -385.0, None), None);
         assert_eq!(c.point_conflict(Yz::new(0.0, 150.0), -450.0, None), None);
-        let h = c.segment_clear_height(Yz::new(0.0, -200.0), Yz::new(0.0, 500.0)).unwrap();
+        let h = c
+            .segment_clear_height(Yz::new(0.0, -200.0), Yz::new(0.0, 500.0))
+            .unwrap();
         assert_eq!(h, -500.0 + 150.0 + 10.0);
-        let h = c.segment_clear_height(Yz::new(0.0, -200.0), Yz::new(0.0, 150.0)).unwrap();
+        let h = c
+            .segment_clear_height(Yz::new(0.0, -200.0), Yz::new(0.0, 150.0))
+            .unwrap();
         assert_eq!(h, -500.0 + 100.0 + 10.0);
-        assert!(c.segment_clear_height(Yz::new(200.0, -200.0), Yz::new(200.0, 500.0)).is_none());
+        assert!(c
+            .segment_clear_height(Yz::new(200.0, -200.0), Yz::new(200.0, 500.0))
+            .is_none());
         assert_eq!(c.near(Yz::new(0.0, 10.0), 50.0), vec![0]);
     }
 }

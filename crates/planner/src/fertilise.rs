@@ -51,7 +51,10 @@ pub fn requested_grams(plant: &MappedPlant, f: &FertiliseParams, bench_x: f64) -
         DoseRule::Fixed => (f.grams, "fixed".into()),
         DoseRule::CanopyArea => {
             let dm = plant.canopy_radius_mm / 100.0;
-            (f.grams_per_dm2 * std::f64::consts::PI * dm * dm, "canopy_area".into())
+            (
+                f.grams_per_dm2 * std::f64::consts::PI * dm * dm,
+                "canopy_area".into(),
+            )
         }
         DoseRule::PotVolume => {
             let r_dm = plant.pot_radius_mm / 100.0;

@@ -447,7 +447,13 @@ pub fn optimise(c: &dyn Costs, start: Vec<usize>, opt: SearchOptions) -> (Vec<us
                 continue;
             }
             // Positions: A ends at i, B = i+1..=j, C = j+1..=kk.
-            let (a_end, b0, b1, c0, c1) = (tour.t[i], tour.t[i + 1], tour.t[j], tour.t[j + 1], tour.t[kk]);
+            let (a_end, b0, b1, c0, c1) = (
+                tour.t[i],
+                tour.t[i + 1],
+                tour.t[j],
+                tour.t[j + 1],
+                tour.t[kk],
+            );
             let after = tour.at(kk + 1);
             let delta = c.cost(a_end, c0) + c.cost(c1, b0) + c.cost(b1, after)
                 - c.cost(a_end, b0)
@@ -574,7 +580,12 @@ mod tests {
 
     #[test]
     fn held_karp_on_a_square() {
-        let pts = [Yz::new(0.0, 0.0), Yz::new(0.0, 1.0), Yz::new(1.0, 0.0), Yz::new(1.0, 1.0)];
+        let pts = [
+            Yz::new(0.0, 0.0),
+            Yz::new(0.0, 1.0),
+            Yz::new(1.0, 0.0),
+            Yz::new(1.0, 1.0),
+        ];
         let (cost, tour) = held_karp(&euclid(&pts));
         assert!((cost - 4.0).abs() < 1e-12);
         assert!(is_perm(&tour, 4));

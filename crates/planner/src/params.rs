@@ -363,7 +363,10 @@ impl PlanParams {
         nonneg("clearance.pot_margin_mm", self.clearance.pot_margin_mm)?;
         let s = &self.spray;
         if s.azimuths == 0 || s.azimuths > 64 {
-            return Err(bad("spray.azimuths", format!("must be 1..=64, got {}", s.azimuths)));
+            return Err(bad(
+                "spray.azimuths",
+                format!("must be 1..=64, got {}", s.azimuths),
+            ));
         }
         nonneg("spray.pulse_ms", s.pulse_ms)?;
         nonneg("spray.flow_ml_s", s.flow_ml_s)?;
@@ -387,17 +390,26 @@ impl PlanParams {
         }
         pos("spray.min_ring_mm", s.min_ring_mm)?;
         if s.directions < 4 || s.directions > 360 {
-            return Err(bad("spray.directions", format!("must be 4..=360, got {}", s.directions)));
+            return Err(bad(
+                "spray.directions",
+                format!("must be 4..=360, got {}", s.directions),
+            ));
         }
         if s.candidates == 0 || s.candidates > 8 {
-            return Err(bad("spray.candidates", format!("must be 1..=8, got {}", s.candidates)));
+            return Err(bad(
+                "spray.candidates",
+                format!("must be 1..=8, got {}", s.candidates),
+            ));
         }
         let f = &self.fertilise;
         nonneg("fertilise.grams", f.grams)?;
         nonneg("fertilise.grams_per_dm2", f.grams_per_dm2)?;
         nonneg("fertilise.grams_per_litre", f.grams_per_litre)?;
         if !(f.pot_fill > 0.0 && f.pot_fill <= 1.0) {
-            return Err(bad("fertilise.pot_fill", format!("must lie in (0, 1], got {}", f.pot_fill)));
+            return Err(bad(
+                "fertilise.pot_fill",
+                format!("must lie in (0, 1], got {}", f.pot_fill),
+            ));
         }
         for (id, g) in &f.overrides {
             nonneg(&format!("fertilise.overrides.{id}"), *g)?;
@@ -445,7 +457,10 @@ impl PlanParams {
         pos("pallet.length_y_mm", p.length_y_mm)?;
         pos("pallet.width_z_mm", p.width_z_mm)?;
         let v = &self.survey;
-        for (n, x) in [("survey.camera_x3_mm", v.camera_x3_mm), ("survey.camera_y3_mm", v.camera_y3_mm)] {
+        for (n, x) in [
+            ("survey.camera_x3_mm", v.camera_x3_mm),
+            ("survey.camera_y3_mm", v.camera_y3_mm),
+        ] {
             if !x.is_finite() {
                 return Err(bad(n, format!("{x} is not finite")));
             }
@@ -453,7 +468,10 @@ impl PlanParams {
         pos("survey.fov_x3_mm", v.fov_x3_mm)?;
         pos("survey.fov_y3_mm", v.fov_y3_mm)?;
         if !(0.0..0.9).contains(&v.overlap_frac) {
-            return Err(bad("survey.overlap_frac", format!("must lie in [0, 0.9), got {}", v.overlap_frac)));
+            return Err(bad(
+                "survey.overlap_frac",
+                format!("must lie in [0, 0.9), got {}", v.overlap_frac),
+            ));
         }
         nonneg("survey.grab_ms", v.grab_ms)?;
         Ok(())

@@ -134,7 +134,12 @@ impl<'a> CellCosts<'a> {
             nb.push(v.iter().map(|x| x.0).collect());
             nb_cost.push(v.iter().map(|x| x.1).collect());
         }
-        Self { cell, cols, nb, nb_cost }
+        Self {
+            cell,
+            cols,
+            nb,
+            nb_cost,
+        }
     }
 }
 
@@ -181,7 +186,9 @@ fn knn(pts: &[Yz], k: usize) -> Vec<Vec<u32>> {
     let gy = ((y1 - y0) / cell) as usize + 1;
     let gz = ((z1 - z0) / cell) as usize + 1;
     let mut grid: Vec<Vec<u32>> = vec![Vec::new(); gy * gz];
-    let key = |p: Yz| (((p.y - y0) / cell) as usize).min(gy - 1) * gz + (((p.z - z0) / cell) as usize).min(gz - 1);
+    let key = |p: Yz| {
+        (((p.y - y0) / cell) as usize).min(gy - 1) * gz + (((p.z - z0) / cell) as usize).min(gz - 1)
+    };
     for (i, p) in pts.iter().enumerate() {
         grid[key(*p)].push(i as u32);
     }
@@ -256,7 +263,11 @@ pub fn plan(input: &PlanInput<'_>) -> Result<Plan, PlanError> {
         .map_err(|e| PlanError::Tool(e.to_string()))?;
     let own_timer = ScurveTimer { limits: p.limits };
     let timer: &dyn MoveTimer = input.timer.unwrap_or(&own_timer);
-    let clearance = Clearance::new(&input.map.plants, p.clearance.margin_mm, p.clearance.pot_margin_mm);
+    let clearance = Clearance::new(
+        &input.map.plants,
+        p.clearance.margin_mm,
+        p.clearance.pot_margin_mm,
+    );
     let cell = Cell {
         robot: input.robot,
         tool: tool.offset,
@@ -330,7 +341,8 @@ pub fn plan(input: &PlanInput<'_>) -> Result<Plan, PlanError> {
     );
     stats.construction = name.into();
     let plants: Vec<Vec<Candidate>> = feasible.iter().map(|f| f.candidates.clone()).collect();
-    let to_order = |t: &[usize]| -> Vec<usize> { t.iter().filter(|&&x| x != 0).map(|&x| x - 1).collect() };
+    let to_order =
+        |t: &[usize]| -> Vec<usize> { t.iter().filter(|&&x| x != 0).map(|&x| x - 1).collect() };
     let serp_order = to_order(&serp);
     let (serp_s, serp_choice) = choose_directions(&cell, &home_col, &plants, &serp_order);
     let plan_order = to_order(&tour);
@@ -379,14 +391,23 @@ pub fn plan(input: &PlanInput<'_>) -> Result<Plan, PlanError> {
         total += expected;
         let plant = &input.map.plants[f.index];
         let (dose_g, steps) = f.dose.as_ref().map_or((0.0, 0), |d| (d.dose_g, d.steps));
-        let site = f.sites.get(ci).copied().filter(|s| !s.is_empty()).map(String::from);
+        let site = f
+            .sites
+            .get(ci)
+            .copied()
+            .filter(|s| !s.is_empty())
+            .map(String::from);
         visits.push(Visit {
             plant_id: plant.id.clone(),
             order: k + 1,
             entry_direction_deg: cand.direction_deg,
             expected_s: expected,
             dwell_s: cand.dwell_s,
-            spray_ml: if input.task == Task::Spray { spray::volume_ml(&p.spray) } else { 0.0 },
+            spray_ml: if input.task == Task::Spray {
+                spray::volume_ml(&p.spray)
+            } else {
+                0.0
+            },
             waypoints: wps.clone(),
             dose_g,
             steps,
@@ -395,7 +416,10 @@ pub fn plan(input: &PlanInput<'_>) -> Result<Plan, PlanError> {
             from_free_direction: cand.from_free_direction,
         });
         prev_last = wps.last().cloned().unwrap_or_else(|| home.clone());
-        prev_col = Column { low_x: h_out, ..col };
+        prev_col = Column {
+            low_x: h_out,
+            ..col
+        };
     }
     // Back home: traverse at the last exit height, then down to home.
     let h_home = cell.transit_height(&prev_col, &home_col);

@@ -89,6 +89,11 @@ pub fn candidates(
             }
         }
     }
+    // The map's free directions are where the leaves leave room: use them
+    // when any works, the even ring only as a fall-back.
+    if out.iter().any(|c| c.from_free_direction) {
+        out.retain(|c| c.from_free_direction);
+    }
     if out.is_empty() {
         return Err(format!(
             "no clear, reachable entry among {} directions (e.g. {})",
@@ -137,9 +142,15 @@ fn candidate(
 ) -> Result<Candidate, String> {
     let cl = cell.clearance;
     let name = |i: usize| format!("plant #{i}");
-    let e = c.offset(Yz::azimuth(phi), plant.canopy_radius_mm + sp.entry_margin_mm);
+    let e = c.offset(
+        Yz::azimuth(phi),
+        plant.canopy_radius_mm + sp.entry_margin_mm,
+    );
     if let Some(j) = cl.point_conflict(e, x_ul, Some(index)) {
-        return Err(format!("entry at {phi:.0} deg is inside the canopy of {}", name(j)));
+        return Err(format!(
+            "entry at {phi:.0} deg is inside the canopy of {}",
+            name(j)
+        ));
     }
     let at = |p: Yz, x: f64| Position::new(x, p.y, p.z);
     // The column must be reachable from the bottom to above the canopy.
@@ -155,7 +166,10 @@ fn candidate(
         let psi = phi + m as f64 * 360.0 / k as f64;
         let d = Yz::azimuth(psi);
         let mut rho = ring0;
-        while cl.point_conflict(c.offset(d, rho), x_ul, Some(index)).is_some() {
+        while cl
+            .point_conflict(c.offset(d, rho), x_ul, Some(index))
+            .is_some()
+        {
             rho -= 2.0;
             if rho < sp.min_ring_mm {
                 return Err(format!(
@@ -185,10 +199,15 @@ fn candidate(
                 let t = s as f64 / sub as f64;
                 let psi = psi0 + t * step_deg;
                 let mut rho = r0 + t * (r1 - r0);
-                while cl.point_conflict(c.offset(Yz::azimuth(psi), rho), x_ul, Some(index)).is_some() {
+                while cl
+                    .point_conflict(c.offset(Yz::azimuth(psi), rho), x_ul, Some(index))
+                    .is_some()
+                {
                     rho -= 2.0;
                     if rho < sp.min_ring_mm {
-                        return Err(format!("ring arc at {psi:.0} deg under a neighbour's canopy"));
+                        return Err(format!(
+                            "ring arc at {psi:.0} deg under a neighbour's canopy"
+                        ));
                     }
                 }
                 path.push((c.offset(Yz::azimuth(psi), rho), Action::Move));

@@ -95,8 +95,14 @@ pub fn plan_survey(
             },
         ))
     };
-    let (y0, y1) = (pallet.centre_y - pallet.length_y_mm / 2.0, pallet.centre_y + pallet.length_y_mm / 2.0);
-    let (z0, z1) = (pallet.centre_z - pallet.width_z_mm / 2.0, pallet.centre_z + pallet.width_z_mm / 2.0);
+    let (y0, y1) = (
+        pallet.centre_y - pallet.length_y_mm / 2.0,
+        pallet.centre_y + pallet.length_y_mm / 2.0,
+    );
+    let (z0, z1) = (
+        pallet.centre_z - pallet.width_z_mm / 2.0,
+        pallet.centre_z + pallet.width_z_mm / 2.0,
+    );
     let step = 2.0 * hx.min(hy);
     let ny = ((pallet.length_y_mm / step).ceil() as usize).max(1);
     let nz = ((pallet.width_z_mm / step).ceil() as usize).max(1);
@@ -126,8 +132,13 @@ pub fn plan_survey(
     let mut extra: Vec<(SurveyPose, Footprint)> = Vec::new();
     let mut unhelpful: Vec<usize> = Vec::new();
     loop {
-        let covered = |p: Yz, rows: &Vec<Vec<(SurveyPose, Footprint)>>, extra: &Vec<(SurveyPose, Footprint)>| {
-            rows.iter().flatten().chain(extra.iter()).any(|(_, f)| f.contains(p))
+        let covered = |p: Yz,
+                       rows: &Vec<Vec<(SurveyPose, Footprint)>>,
+                       extra: &Vec<(SurveyPose, Footprint)>| {
+            rows.iter()
+                .flatten()
+                .chain(extra.iter())
+                .any(|(_, f)| f.contains(p))
         };
         let miss = samples
             .iter()
@@ -144,7 +155,12 @@ pub fn plan_survey(
     }
     let covered_n = samples
         .iter()
-        .filter(|p| rows.iter().flatten().chain(extra.iter()).any(|(_, f)| f.contains(**p)))
+        .filter(|p| {
+            rows.iter()
+                .flatten()
+                .chain(extra.iter())
+                .any(|(_, f)| f.contains(**p))
+        })
         .count();
     // Serpentine over the lattice rows, then the repair poses.
     let mut poses = Vec::new();
@@ -162,7 +178,11 @@ pub fn plan_survey(
         .sum::<f64>()
         + poses.len() as f64 * sp.grab_ms / 1000.0;
     SurveyPlan {
-        coverage: if samples.is_empty() { 1.0 } else { covered_n as f64 / samples.len() as f64 },
+        coverage: if samples.is_empty() {
+            1.0
+        } else {
+            covered_n as f64 / samples.len() as f64
+        },
         poses,
         time_s,
     }
@@ -176,15 +196,29 @@ mod tests {
     #[test]
     fn covers_the_default_pallet_with_reachable_poses() {
         let robot = RobotModel::nominal();
-        let s = plan_survey(&robot, &SurveyParams::default(), &PalletParams::default(), &ScurveTimer::default());
+        let s = plan_survey(
+            &robot,
+            &SurveyParams::default(),
+            &PalletParams::default(),
+            &ScurveTimer::default(),
+        );
         assert!(s.coverage > 0.999, "coverage {}", s.coverage);
         assert!(!s.poses.is_empty());
         for p in &s.poses {
             assert!(robot.in_box(p.commands, 1e-9));
         }
         // A narrower camera needs more views.
-        let narrow = SurveyParams { fov_x3_mm: 300.0, fov_y3_mm: 225.0, ..Default::default() };
-        let t = plan_survey(&robot, &narrow, &PalletParams::default(), &ScurveTimer::default());
+        let narrow = SurveyParams {
+            fov_x3_mm: 300.0,
+            fov_y3_mm: 225.0,
+            ..Default::default()
+        };
+        let t = plan_survey(
+            &robot,
+            &narrow,
+            &PalletParams::default(),
+            &ScurveTimer::default(),
+        );
         assert!(t.poses.len() > s.poses.len());
     }
 }

@@ -97,12 +97,24 @@ mod tests {
     /// Integrate the jerk profile built from a peak speed `vp` and check it
     /// covers `d` in `t` (up to the integration step).
     fn covered(t: f64, vp: f64, v: f64, a: f64, j: f64) -> f64 {
-        let (tj, ta) = if vp >= a * a / j { (a / j, vp / a - a / j) } else { ((vp / j).sqrt(), 0.0) };
+        let (tj, ta) = if vp >= a * a / j {
+            (a / j, vp / a - a / j)
+        } else {
+            ((vp / j).sqrt(), 0.0)
+        };
         let t_acc = 2.0 * tj + ta;
         let tc = (t - 2.0 * t_acc).max(0.0);
         let _ = v;
         // Jerk segments: +j, 0, -j, cruise, -j, 0, +j.
-        let segs = [(tj, j), (ta, 0.0), (tj, -j), (tc, 0.0), (tj, -j), (ta, 0.0), (tj, j)];
+        let segs = [
+            (tj, j),
+            (ta, 0.0),
+            (tj, -j),
+            (tc, 0.0),
+            (tj, -j),
+            (ta, 0.0),
+            (tj, j),
+        ];
         let (mut x, mut vel, mut acc) = (0.0f64, 0.0f64, 0.0f64);
         for (dur, jerk) in segs {
             let n = 2000;

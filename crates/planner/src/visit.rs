@@ -137,7 +137,12 @@ impl Cell<'_> {
     }
 
     /// A waypoint with its commands, or why it cannot be reached.
-    pub fn waypoint(&self, position: Position, action: Action, phase: Phase) -> Result<Waypoint, String> {
+    pub fn waypoint(
+        &self,
+        position: Position,
+        action: Action,
+        phase: Phase,
+    ) -> Result<Waypoint, String> {
         let commands = self.ik(&position)?;
         Ok(Waypoint {
             position,

@@ -47,14 +47,24 @@ pub fn check(map: &PlantMap, plan: &serra_planner::Plan, task: Task) {
         let pl = map.plants.iter().find(|p| p.id == v.plant_id).unwrap();
         for w in &v.waypoints {
             let pose = robot.fk(w.commands, &tool.offset).unwrap();
-            assert!(pose.position.distance(&w.position) < 1e-6, "{} FK mismatch", v.plant_id);
+            assert!(
+                pose.position.distance(&w.position) < 1e-6,
+                "{} FK mismatch",
+                v.plant_id
+            );
             if let Some(o) = inside_other(map, &v.plant_id, &w.position) {
-                panic!("{}: waypoint {:?} inside canopy of {o}", v.plant_id, w.position);
+                panic!(
+                    "{}: waypoint {:?} inside canopy of {o}",
+                    v.plant_id, w.position
+                );
             }
             if w.action == Action::Spray {
                 let d = (w.position.y - pl.position.y).hypot(w.position.z - pl.position.z);
                 assert!(d < pl.canopy_radius_mm);
-                assert!(w.position.x > pl.position.x && w.position.x < pl.position.x + pl.canopy_height_mm);
+                assert!(
+                    w.position.x > pl.position.x
+                        && w.position.x < pl.position.x + pl.canopy_height_mm
+                );
             }
         }
     }
