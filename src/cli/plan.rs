@@ -12,6 +12,7 @@ use serra_planner::{PlanParams, Task};
 use serra_vision::plant_map::PlantMap;
 
 use crate::cli::input_error;
+use crate::cli::robot::load_robot;
 
 /// The task of the visits.
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
@@ -65,13 +66,6 @@ fn load_params(path: &Option<PathBuf>) -> anyhow::Result<PlanParams> {
     }
 }
 
-fn load_robot(path: &Option<PathBuf>) -> anyhow::Result<RobotModel> {
-    match path {
-        Some(p) => RobotModel::from_toml_file(p).map_err(|e| input_error(e.to_string())),
-        None => Ok(RobotModel::nominal()),
-    }
-}
-
 fn make(
     map: &PlantMap,
     task: Task,
@@ -84,6 +78,7 @@ fn make(
         params,
         robot,
         timer: None,
+        camera: None,
     })
     .map_err(|e| input_error(e.to_string()))
 }
@@ -91,7 +86,7 @@ fn make(
 /// Run `serra plan`.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let params = load_params(&args.params)?;
-    let robot = load_robot(&args.robot)?;
+    let robot = load_robot(args.robot.as_deref())?;
     if args.bench {
         return bench(&params, &robot, args.json);
     }

@@ -554,7 +554,7 @@ pub fn held_karp(c: &dyn Costs) -> (f64, Vec<usize>) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use proptest::prelude::*;
+    use proptest::prelude::{prop, prop_assert, prop_assert_eq, proptest, ProptestConfig};
 
     fn euclid(points: &[Yz]) -> DenseCosts {
         let m = points

@@ -8,7 +8,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 use serra_motion::kinematics::Position;
 
-use crate::timer::AxisLimits;
+use crate::timer::LimitsParams;
 
 /// Why a params file cannot be used.
 #[derive(Debug, thiserror::Error)]
@@ -263,18 +263,10 @@ impl Default for PalletParams {
     }
 }
 
-/// The camera on link 2 and how views overlap.
+/// How survey views overlap (the camera is `serra_vision`'s camera model).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SurveyParams {
-    /// Camera mount on link 2 along x3 (mm).
-    pub camera_x3_mm: f64,
-    /// Camera mount on link 2 along y3 (mm, from the joint-2 axis minus a2).
-    pub camera_y3_mm: f64,
-    /// Field of view along x3 at bench height (mm).
-    pub fov_x3_mm: f64,
-    /// Field of view along y3 at bench height (mm).
-    pub fov_y3_mm: f64,
     /// Overlap between neighbouring views, as a fraction of the view.
     pub overlap_frac: f64,
     /// Dwell per view to grab a frame (ms).
@@ -284,10 +276,6 @@ pub struct SurveyParams {
 impl Default for SurveyParams {
     fn default() -> Self {
         Self {
-            camera_x3_mm: 0.0,
-            camera_y3_mm: 0.0,
-            fov_x3_mm: 700.0,
-            fov_y3_mm: 525.0,
             overlap_frac: 0.2,
             grab_ms: 100.0,
         }
@@ -309,7 +297,7 @@ pub struct PlanParams {
     /// Order search.
     pub order: OrderParams,
     /// Per-axis limits of the move-time model, in command space.
-    pub limits: AxisLimits,
+    pub limits: LimitsParams,
     /// Home/park position of the tool-centre point (mm); default: straight
     /// up over the near edge of the pallet.
     pub home: Option<Position>,
@@ -457,16 +445,6 @@ impl PlanParams {
         pos("pallet.length_y_mm", p.length_y_mm)?;
         pos("pallet.width_z_mm", p.width_z_mm)?;
         let v = &self.survey;
-        for (n, x) in [
-            ("survey.camera_x3_mm", v.camera_x3_mm),
-            ("survey.camera_y3_mm", v.camera_y3_mm),
-        ] {
-            if !x.is_finite() {
-                return Err(bad(n, format!("{x} is not finite")));
-            }
-        }
-        pos("survey.fov_x3_mm", v.fov_x3_mm)?;
-        pos("survey.fov_y3_mm", v.fov_y3_mm)?;
         if !(0.0..0.9).contains(&v.overlap_frac) {
             return Err(bad(
                 "survey.overlap_frac",

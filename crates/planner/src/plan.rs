@@ -16,6 +16,7 @@
 use serde::{Deserialize, Serialize};
 use serra_motion::kinematics::Position;
 use serra_motion::robot::RobotModel;
+use serra_vision::camera_model::CameraModel;
 use serra_vision::plant_map::PlantMap;
 
 use crate::clearance::{Clearance, Yz};
@@ -25,7 +26,7 @@ use crate::order::{self, Costs, SearchOptions, SearchStats};
 use crate::params::{PlanParams, Task};
 use crate::spray;
 use crate::survey::{plan_survey, SurveyPlan};
-use crate::timer::{MoveTimer, ScurveTimer};
+use crate::timer::{MoveTimer, TrajectoryTimer};
 use crate::visit::{Action, Candidate, Cell, Column, Phase, Waypoint};
 
 /// Why no plan can be made at all (single plants are skipped, not errors).
@@ -242,8 +243,10 @@ pub struct PlanInput<'a> {
     pub params: &'a PlanParams,
     /// The robot.
     pub robot: &'a RobotModel,
-    /// The move-time model; `None` for the S-curve timer with `params.limits`.
+    /// The move-time model; `None` for the motion layer's S-curve timer with `params.limits`.
     pub timer: Option<&'a dyn MoveTimer>,
+    /// The survey camera; `None` for `CameraModel::nominal()`.
+    pub camera: Option<&'a CameraModel>,
 }
 
 /// Per-plant candidates and what else the plan needs to know about them.
@@ -261,7 +264,9 @@ pub fn plan(input: &PlanInput<'_>) -> Result<Plan, PlanError> {
         .robot
         .tool(input.task.tool_name())
         .map_err(|e| PlanError::Tool(e.to_string()))?;
-    let own_timer = ScurveTimer { limits: p.limits };
+    let own_timer = TrajectoryTimer {
+        limits: p.limits.motion_limits(),
+    };
     let timer: &dyn MoveTimer = input.timer.unwrap_or(&own_timer);
     let clearance = Clearance::new(
         &input.map.plants,
@@ -431,7 +436,8 @@ pub fn plan(input: &PlanInput<'_>) -> Result<Plan, PlanError> {
         pulse_ms: None,
     };
     total += cell.path_s(&[prev_last, home_top, home.clone()]);
-    let survey = plan_survey(input.robot, &p.survey, &p.pallet, timer);
+    let camera = input.camera.copied().unwrap_or_else(CameraModel::nominal);
+    let survey = plan_survey(input.robot, &camera, &p.survey, &p.pallet, timer);
     let n = visits.len();
     Ok(Plan {
         task: input.task,

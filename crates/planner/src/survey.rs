@@ -1,24 +1,25 @@
 //! Survey poses: camera poses that cover the pallet with overlap, ordered
 //! for time.
 //!
-//! The camera rides on link 2 (at `camera_x3_mm`, `camera_y3_mm` in the
-//! link-2 frame, looking straight down), so its footprint on the bench is a
-//! rectangle `fov_x3_mm` x `fov_y3_mm` (the field of view at bench height,
-//! a simple pinhole footprint model) centred under the camera and turned
-//! with theta2: the x3 axis points along (y, z) = (-sin theta2, cos theta2).
-//! Each view counts only its core, the footprint shrunk by
+//! The camera is the vision crate's model
+//! ([`serra_vision::camera_model::CameraModel`]): it rides on link 2 and
+//! turns with theta2, so a pose's footprint is whatever bench points
+//! project inside the image, through the real projection of that pose
+//! (distortion included). A view counts only its core: the image shrunk by
 //! `overlap_frac / 2` on every side, so neighbouring views overlap by at
 //! least `overlap_frac`.
 //!
-//! Poses start on a lattice of the core's smaller side; sample points of
-//! the pallet (every 10 mm) not covered by any core then get a pose of
-//! their own, centred on them, until all are covered or no reachable pose
-//! helps. Poses are ordered serpentine along the belt rows, and the move
-//! time between them comes from the same timer as the visits.
+//! Poses start on a lattice whose pitch is the core's smaller side at the
+//! bench (from the mm per pixel there); sample points of the pallet (every
+//! 10 mm) not inside any core then get a pose of their own, centred on
+//! them, until all are covered or no reachable pose helps. Poses are
+//! ordered serpentine along the rows, and the move time between them comes
+//! from the same timer as the visits.
 
 use serde::{Deserialize, Serialize};
 use serra_motion::kinematics::Position;
-use serra_motion::robot::{RobotModel, ToolOffset};
+use serra_motion::robot::RobotModel;
+use serra_vision::camera_model::{CameraModel, CameraView};
 
 use crate::clearance::Yz;
 use crate::params::{PalletParams, SurveyParams};
@@ -27,7 +28,7 @@ use crate::timer::MoveTimer;
 /// One camera pose.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SurveyPose {
-    /// Footprint centre on the bench (y, z in mm; x is the bench).
+    /// The point on the bench under the optical centre (mm).
     pub centre: Position,
     /// Commands [u1, u2, u3] (u3 at the top of the tool axis).
     pub commands: [f64; 3],
@@ -46,67 +47,55 @@ pub struct SurveyPlan {
     pub time_s: f64,
 }
 
-struct Footprint {
-    c: Yz,
-    ax: Yz,
-    half_x: f64,
-    half_y: f64,
-}
-
-impl Footprint {
-    fn contains(&self, p: Yz) -> bool {
-        let (dy, dz) = (p.y - self.c.y, p.z - self.c.z);
-        let along_x = dy * self.ax.y + dz * self.ax.z;
-        let along_y = -dy * self.ax.z + dz * self.ax.y;
-        along_x.abs() <= self.half_x && along_y.abs() <= self.half_y
-    }
-}
-
 /// Plan the survey of the pallet.
 pub fn plan_survey(
     robot: &RobotModel,
+    camera: &CameraModel,
     sp: &SurveyParams,
     pallet: &PalletParams,
     timer: &dyn MoveTimer,
 ) -> SurveyPlan {
-    let cam = ToolOffset {
-        x3: sp.camera_x3_mm,
-        y3: sp.camera_y3_mm,
-        z3: 0.0,
+    let (w, h) = (
+        camera.intrinsics.width as f64,
+        camera.intrinsics.height as f64,
+    );
+    let m = sp.overlap_frac / 2.0;
+    let in_core = |view: &CameraView, p: Yz| -> bool {
+        match view.project(&Position::new(pallet.bench_x, p.y, p.z)) {
+            Some(px) => {
+                px[0] >= m * w && px[0] <= (1.0 - m) * w && px[1] >= m * h && px[1] <= (1.0 - m) * h
+            }
+            None => false,
+        }
     };
-    let shrink = 1.0 - sp.overlap_frac;
-    let (hx, hy) = (0.5 * sp.fov_x3_mm * shrink, 0.5 * sp.fov_y3_mm * shrink);
-    // A pose whose footprint centre is at (y, z), if reachable.
-    let pose_at = |c: Yz| -> Option<(SurveyPose, Footprint)> {
-        let top = Position::new(-robot.k3 * robot.u_min[2], c.y, c.z);
-        let pose = robot.ik(&top, &cam).ok()?;
-        let th = pose.joints.theta2;
+    let pose_at = |c: Yz| -> Option<(SurveyPose, CameraView)> {
+        let u = camera.survey_commands(robot, c.y, c.z).ok()?;
+        let pose = robot
+            .fk(u, &serra_motion::robot::ToolOffset::default())
+            .ok()?;
+        let view = camera.view_for_joints(robot, &pose.joints);
         Some((
             SurveyPose {
                 centre: Position::new(pallet.bench_x, c.y, c.z),
-                commands: pose.commands.0,
-                theta2_deg: th.to_degrees(),
+                commands: u,
+                theta2_deg: pose.joints.theta2.to_degrees(),
             },
-            Footprint {
-                c,
-                ax: Yz::new(-th.sin(), th.cos()),
-                half_x: hx,
-                half_y: hy,
-            },
+            view,
         ))
     };
-    let (y0, y1) = (
+    let (y0, z0) = (
         pallet.centre_y - pallet.length_y_mm / 2.0,
-        pallet.centre_y + pallet.length_y_mm / 2.0,
-    );
-    let (z0, z1) = (
         pallet.centre_z - pallet.width_z_mm / 2.0,
-        pallet.centre_z + pallet.width_z_mm / 2.0,
     );
-    let step = 2.0 * hx.min(hy);
+    // Lattice pitch from the core's size at the bench under a central pose.
+    let mmpx = pose_at(Yz::new(pallet.centre_y, pallet.centre_z))
+        .map(|(_, v)| v.mm_per_px(pallet.bench_x))
+        .filter(|v| v.is_finite() && *v > 0.0)
+        .unwrap_or(0.7);
+    let step = mmpx * (1.0 - sp.overlap_frac) * w.min(h);
     let ny = ((pallet.length_y_mm / step).ceil() as usize).max(1);
     let nz = ((pallet.width_z_mm / step).ceil() as usize).max(1);
-    let mut rows: Vec<Vec<(SurveyPose, Footprint)>> = Vec::new();
+    let mut rows: Vec<Vec<(SurveyPose, CameraView)>> = Vec::new();
     for iy in 0..ny {
         let y = y0 + (iy as f64 + 0.5) * pallet.length_y_mm / ny as f64;
         let mut row = Vec::new();
@@ -118,51 +107,45 @@ pub fn plan_survey(
         }
         rows.push(row);
     }
-    let mut samples = Vec::new();
-    let mut y = y0;
-    while y <= y1 + 1e-9 {
-        let mut z = z0;
-        while z <= z1 + 1e-9 {
-            samples.push(Yz::new(y, z));
-            z += 10.0;
-        }
-        y += 10.0;
-    }
-    // Repair: a pose on the first uncovered sample, while it helps.
-    let mut extra: Vec<(SurveyPose, Footprint)> = Vec::new();
-    let mut unhelpful: Vec<usize> = Vec::new();
-    loop {
-        let covered = |p: Yz,
-                       rows: &Vec<Vec<(SurveyPose, Footprint)>>,
-                       extra: &Vec<(SurveyPose, Footprint)>| {
-            rows.iter()
-                .flatten()
-                .chain(extra.iter())
-                .any(|(_, f)| f.contains(p))
-        };
-        let miss = samples
-            .iter()
-            .enumerate()
-            .find(|(i, p)| !unhelpful.contains(i) && !covered(**p, &rows, &extra));
-        let Some((i, p)) = miss else { break };
-        match pose_at(*p) {
-            Some(pf) if extra.len() < 64 => extra.push(pf),
-            _ => unhelpful.push(i),
-        }
-        if unhelpful.len() > samples.len() / 2 {
-            break;
-        }
-    }
-    let covered_n = samples
+    let ns_y = (pallet.length_y_mm / 10.0).floor() as usize + 1;
+    let ns_z = (pallet.width_z_mm / 10.0).floor() as usize + 1;
+    let samples: Vec<Yz> = (0..ns_y)
+        .flat_map(|i| (0..ns_z).map(move |j| Yz::new(y0 + 10.0 * i as f64, z0 + 10.0 * j as f64)))
+        .collect();
+    let mut covered: Vec<bool> = samples
         .iter()
-        .filter(|p| {
-            rows.iter()
-                .flatten()
-                .chain(extra.iter())
-                .any(|(_, f)| f.contains(**p))
-        })
-        .count();
-    // Serpentine over the lattice rows, then the repair poses.
+        .map(|p| rows.iter().flatten().any(|(_, v)| in_core(v, *p)))
+        .collect();
+    // Repair: a pose on the first uncovered sample, while it helps.
+    let mut extra: Vec<SurveyPose> = Vec::new();
+    let mut give_up = vec![false; samples.len()];
+    while extra.len() < 64 {
+        let Some(i) = (0..samples.len()).find(|&i| !covered[i] && !give_up[i]) else {
+            break;
+        };
+        // Centred on the sample, or pulled towards the pallet centre when
+        // the camera cannot be put right above it.
+        let centre = Yz::new(pallet.centre_y, pallet.centre_z);
+        let found = [0.0, 0.1, 0.2, 0.3, 0.45, 0.6].iter().find_map(|t| {
+            let c = Yz::new(
+                samples[i].y + t * (centre.y - samples[i].y),
+                samples[i].z + t * (centre.z - samples[i].z),
+            );
+            pose_at(c).filter(|(_, v)| in_core(v, samples[i]))
+        });
+        match found {
+            Some((pose, view)) => {
+                for (k, p) in samples.iter().enumerate() {
+                    if !covered[k] && in_core(&view, *p) {
+                        covered[k] = true;
+                    }
+                }
+                extra.push(pose);
+            }
+            None => give_up[i] = true,
+        }
+    }
+    let covered_n = covered.iter().filter(|c| **c).count();
     let mut poses = Vec::new();
     for (i, row) in rows.into_iter().enumerate() {
         let mut r: Vec<SurveyPose> = row.into_iter().map(|(p, _)| p).collect();
@@ -171,7 +154,7 @@ pub fn plan_survey(
         }
         poses.extend(r);
     }
-    poses.extend(extra.into_iter().map(|(p, _)| p));
+    poses.extend(extra);
     let time_s = poses
         .windows(2)
         .map(|w| timer.move_duration(w[0].commands, w[1].commands))
@@ -191,34 +174,31 @@ pub fn plan_survey(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::timer::ScurveTimer;
+    use crate::timer::TrajectoryTimer;
 
     #[test]
     fn covers_the_default_pallet_with_reachable_poses() {
         let robot = RobotModel::nominal();
-        let s = plan_survey(
-            &robot,
-            &SurveyParams::default(),
-            &PalletParams::default(),
-            &ScurveTimer::default(),
-        );
+        let cam = CameraModel::nominal();
+        let timer = TrajectoryTimer::default();
+        let sp = SurveyParams::default();
+        let pallet = PalletParams::default();
+        let s = plan_survey(&robot, &cam, &sp, &pallet, &timer);
         assert!(s.coverage > 0.999, "coverage {}", s.coverage);
         assert!(!s.poses.is_empty());
         for p in &s.poses {
             assert!(robot.in_box(p.commands, 1e-9));
         }
-        // A narrower camera needs more views.
-        let narrow = SurveyParams {
-            fov_x3_mm: 300.0,
-            fov_y3_mm: 225.0,
-            ..Default::default()
-        };
-        let t = plan_survey(
-            &robot,
-            &narrow,
-            &PalletParams::default(),
-            &ScurveTimer::default(),
+        // A longer focal length (narrower view) needs more poses.
+        let mut narrow = cam;
+        narrow.intrinsics.fx *= 2.0;
+        narrow.intrinsics.fy *= 2.0;
+        let t = plan_survey(&robot, &narrow, &sp, &pallet, &timer);
+        assert!(
+            t.poses.len() > s.poses.len(),
+            "{} vs {}",
+            t.poses.len(),
+            s.poses.len()
         );
-        assert!(t.poses.len() > s.poses.len());
     }
 }

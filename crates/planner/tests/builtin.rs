@@ -18,6 +18,7 @@ fn run(map: &PlantMap, task: Task, params: &PlanParams) -> serra_planner::Plan {
         params,
         robot: &robot,
         timer: None,
+        camera: None,
     })
     .unwrap()
 }
