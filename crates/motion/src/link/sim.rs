@@ -337,3 +337,122 @@ mod tests {
         assert_eq!(l.stats().sessions, 2);
     }
 }
+
+#[cfg(test)]
+mod tool_tests {
+    use super::*;
+    use crate::sim::LinkFaults;
+
+    /// A link whose dispenser spout (or sprayer) stands at a plant of pallet 0.
+    fn link_at(plant: &str, tool: &str, dx: f64, faults: LinkFaults) -> (SimLink, String) {
+        let mut cfg = SimConfig::reference();
+        let placed = cfg.scenario.placed(0);
+        let p = placed.iter().find(|p| p.pot.id == plant).unwrap();
+        let mut target = p.rim_centre;
+        target.x += dx;
+        let t = cfg.robot.tool(tool).unwrap();
+        let u = cfg.robot.ik(&target, &t.offset).unwrap().commands.0;
+        let id = p.pot.id.clone();
+        cfg.start_u = u;
+        cfg.link_faults = faults;
+        (SimLink::open(cfg, LinkOptions::default()).unwrap(), id)
+    }
+
+    #[test]
+    fn dispenser_target_is_idempotent_under_frame_loss() {
+        let faults = LinkFaults {
+            drop_rate: 0.2,
+            corrupt_rate: 0.05,
+            ..LinkFaults::default()
+        };
+        let (mut l, id) = link_at("P1-03", "dispenser", 30.0, faults);
+        let cmd = HostCommand {
+            dispenser_target: 100,
+            ..HostCommand::default()
+        };
+        // The same target again and again, as a controller resends it each cycle.
+        let mut done = 0;
+        for _ in 0..250 {
+            if let Some(s) = l.cycle(&cmd).unwrap() {
+                done = s.dispenser_done;
+            }
+        }
+        assert_eq!(done, 100);
+        assert_eq!(l.sim().dispenser_done(), 100);
+        let t = l.sim().cell.truth.plant(&id).unwrap().clone();
+        // 100 steps of 0.02 g.
+        assert!((t.fertiliser_g - 2.0).abs() < 1e-9, "{}", t.fertiliser_g);
+        assert_eq!(t.treatments.fertilise, 1);
+        assert_eq!(t.treatments.spray, 0);
+        // A lower target (a host that restarted) does nothing.
+        let back = HostCommand {
+            dispenser_target: 0,
+            ..HostCommand::default()
+        };
+        for _ in 0..20 {
+            l.cycle(&back).unwrap();
+        }
+        assert_eq!(l.sim().dispenser_done(), 100);
+    }
+
+    #[test]
+    fn spray_outside_every_canopy_hits_no_plant() {
+        // Far above the plants: the valve opens over no canopy.
+        let (mut l, id) = link_at("P1-08", "sprayer", 200.0, LinkFaults::default());
+        let cmd = HostCommand {
+            tools: crate::link::ToolOutputs {
+                spray_valve: true,
+                ..Default::default()
+            },
+            ..HostCommand::default()
+        };
+        for _ in 0..50 {
+            l.cycle(&cmd).unwrap();
+        }
+        let truth = &l.sim().cell.truth;
+        assert_eq!(truth.plant(&id).unwrap().treatments.spray, 0);
+        assert!(truth.plants.iter().all(|p| p.spray_ms_under_canopy == 0.0));
+        assert!(
+            (truth.spray_ms_off_target - 200.0).abs() < 5.0,
+            "{}",
+            truth.spray_ms_off_target
+        );
+    }
+
+    #[test]
+    fn two_visits_count_two_treatments() {
+        let (mut l, id) = link_at("P1-08", "sprayer", 50.0, LinkFaults::default());
+        let valve = |open| HostCommand {
+            tools: crate::link::ToolOutputs {
+                spray_valve: open,
+                ..Default::default()
+            },
+            ..HostCommand::default()
+        };
+        // Pulses within one visit count once.
+        for k in 0..60 {
+            l.cycle(&valve(k % 20 < 10)).unwrap();
+        }
+        assert_eq!(l.sim().cell.truth.plant(&id).unwrap().treatments.spray, 1);
+        // Leave upwards (d3 shorter) and come back: a second visit.
+        let up = HostCommand {
+            pwm: [0.0, 0.0, -1.0],
+            ..HostCommand::default()
+        };
+        for _ in 0..500 {
+            l.cycle(&up).unwrap();
+        }
+        let down = HostCommand {
+            pwm: [0.0, 0.0, 1.0],
+            ..HostCommand::default()
+        };
+        for _ in 0..500 {
+            l.cycle(&down).unwrap();
+        }
+        for _ in 0..10 {
+            l.cycle(&valve(true)).unwrap();
+        }
+        let t = l.sim().cell.truth.plant(&id).unwrap();
+        assert_eq!(t.treatments.spray, 2, "{t:?}");
+    }
+}

@@ -268,6 +268,10 @@ impl SimBoard {
             self.cycle_hz = hz;
             self.watchdog_frames = wd;
             self.last_seq = None;
+            // A new session starts from rest: the old host's command dies with it.
+            self.cmd = HostCommand::idle(self.dispenser_done);
+            self.armed = false;
+            self.refresh_outputs();
             info!("session opened: {hz} Hz, watchdog {wd} cycles");
         } else {
             warn!(

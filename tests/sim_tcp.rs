@@ -1,0 +1,265 @@
+//! End-to-end: the real `serra sim` binary on 127.0.0.1:0, driven over TCP
+//! with the serra hardware-link client.
+
+mod sim_common;
+
+use std::time::{Duration, Instant};
+
+use serra_motion::link::protocol::fault_bit;
+use serra_motion::link::{connect, HardwareLink, HostCommand, ToolOutputs};
+use serra_motion::scenario::Scenario;
+use serra_motion::sim::Truth;
+use serra_motion::RobotModel;
+use sim_common::Sim;
+
+/// Run `n` cycles at about the board's rate with a fixed command.
+fn run(
+    link: &mut dyn HardwareLink,
+    cmd: &HostCommand,
+    n: usize,
+) -> Vec<serra_motion::link::BoardStatus> {
+    let period = Duration::from_secs_f64(link.board().period_s());
+    let mut out = Vec::new();
+    let mut next = Instant::now();
+    for _ in 0..n {
+        if let Some(s) = link.cycle(cmd).expect("link") {
+            out.push(s);
+        }
+        next += period;
+        if let Some(d) = next.checked_duration_since(Instant::now()) {
+            std::thread::sleep(d);
+        }
+    }
+    out
+}
+
+#[test]
+fn handshake_and_drive_an_axis() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = Sim::start(&dir.path().join("truth.json"), &[]);
+    let mut link = connect(&sim.uri()).unwrap();
+    let b = *link.board();
+    assert_eq!(b.cycle_hz, 250);
+    assert!(b.watchdog_s() <= 0.050);
+    let scale = b.scale;
+    let cmd = HostCommand {
+        pwm: [1.0, 0.0, 0.0],
+        ..HostCommand::default()
+    };
+    let st = run(link.as_mut(), &cmd, 125);
+    let (first, last) = (st.first().unwrap(), st.last().unwrap());
+    let du = scale.u1_from_encoder(last.encoder) - scale.u1_from_encoder(first.encoder);
+    let dt = (last.timestamp_us - first.timestamp_us) as f64 / 1e6;
+    let speed = du / dt;
+    println!(
+        "joint 1 at full duty: {speed:.2} rev/s ({:.1} mm/s) over {dt:.2} s of board time",
+        speed * 4.0
+    );
+    // Board time is the simulator's; the no-load speed is 7.32 rev/s less the start.
+    assert!(speed > 5.5 && speed < 7.5, "{speed} rev/s");
+    let stats = link.stats();
+    println!("link stats: {stats:?}");
+    assert_eq!(stats.crc_errors, 0);
+    assert!(stats.frames_received >= 100);
+}
+
+#[test]
+fn spray_under_a_plant_shows_in_the_truth_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let truth_path = dir.path().join("truth.json");
+    // Park the sprayer under the canopy of a plant of the first pallet.
+    let robot = RobotModel::nominal();
+    let scenario = Scenario::builtin();
+    let placed = scenario.placed(0);
+    let p = placed
+        .iter()
+        .find(|p| p.pot.plant.is_some() && p.pot.id.ends_with("-08"))
+        .expect("plant 8");
+    let plant = p.pot.plant.as_ref().unwrap();
+    let mut target = p.rim_centre;
+    target.x += plant.canopy_height_mm * 0.4;
+    target.y += plant.canopy_radius_mm * 0.3;
+    let tool = robot.tool("sprayer").unwrap();
+    let pose = robot.ik(&target, &tool.offset).unwrap();
+    let u = pose.commands.0;
+    let start = format!("{},{},{}", u[0], u[1], u[2]);
+    let sim = Sim::start(&truth_path, &["--start", &start]);
+    let mut link = connect(&sim.uri()).unwrap();
+    let spray = HostCommand {
+        tools: ToolOutputs {
+            spray_valve: true,
+            ..ToolOutputs::default()
+        },
+        ..HostCommand::default()
+    };
+    let on = run(link.as_mut(), &spray, 75);
+    assert!(on.last().unwrap().tools.spray_valve);
+    let off = run(link.as_mut(), &HostCommand::default(), 50);
+    assert!(!off.last().unwrap().tools.spray_valve);
+    // The writer runs in the simulator; give it a moment.
+    let mut truth = Truth::default();
+    for _ in 0..50 {
+        truth = Truth::load(&truth_path).unwrap();
+        if truth.plant(&p.pot.id).unwrap().spray_ms_under_canopy > 200.0 {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let hit = truth.plant(&p.pot.id).unwrap();
+    println!(
+        "{}: spray {} visit(s), {:.0} ms under the canopy, {:.2} ml",
+        hit.id, hit.treatments.spray, hit.spray_ms_under_canopy, hit.spray_ml
+    );
+    assert_eq!(hit.treatments.spray, 1);
+    assert_eq!(hit.treatments.fertilise, 0);
+    assert!(hit.spray_ms_under_canopy > 200.0 && hit.spray_ms_under_canopy < 1500.0);
+    for other in truth.plants.iter().filter(|q| q.id != hit.id) {
+        assert_eq!(other.treatments.spray, 0, "{}", other.id);
+    }
+    // The contract's fields, exactly.
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&truth_path).unwrap()).unwrap();
+    let first = &v["plants"][0];
+    for k in [
+        "id",
+        "pallet",
+        "position",
+        "treatments",
+        "spray_ms_under_canopy",
+        "fertiliser_g",
+    ] {
+        assert!(first.get(k).is_some(), "truth lacks {k}");
+    }
+    // A restarted simulator continues the same truth.
+    drop(link);
+    drop(sim);
+    let sim = Sim::start(&truth_path, &["--start", &start]);
+    let mut link = connect(&sim.uri()).unwrap();
+    run(link.as_mut(), &spray, 25);
+    run(link.as_mut(), &HostCommand::default(), 25);
+    let mut again = 0;
+    for _ in 0..50 {
+        again = Truth::load(&truth_path)
+            .unwrap()
+            .plant(&p.pot.id)
+            .unwrap()
+            .treatments
+            .spray;
+        if again == 2 {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert_eq!(again, 2, "the second visit adds to the first");
+}
+
+#[test]
+fn a_disconnect_stops_the_motors_within_the_watchdog_time() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = Sim::start(
+        &dir.path().join("truth.json"),
+        &["--disconnect-after", "0.5"],
+    );
+    let mut link = connect(&sim.uri()).unwrap();
+    let watchdog_ms = link.board().watchdog_s() * 1000.0;
+    let cmd = HostCommand {
+        pwm: [0.6, 0.0, 0.0],
+        tools: ToolOutputs {
+            spray_valve: true,
+            ..ToolOutputs::default()
+        },
+        ..HostCommand::default()
+    };
+    let period = Duration::from_secs_f64(link.board().period_s());
+    let mut last = None;
+    let err = loop {
+        match link.cycle(&cmd) {
+            Ok(Some(s)) => last = Some(s),
+            Ok(None) => {}
+            Err(e) => break e,
+        }
+        std::thread::sleep(period);
+    };
+    let msg = err.to_string();
+    assert!(msg.contains("lost"), "{msg}");
+    let last = last.expect("statuses before the disconnect");
+    assert!(!last.motors_stopped());
+    // The host stays away for longer than the watchdog, then comes back.
+    std::thread::sleep(Duration::from_millis(150));
+    link.reconnect().expect("reconnect");
+    let after = loop {
+        if let Some(s) = link.cycle(&HostCommand::default()).unwrap() {
+            break s;
+        }
+    };
+    assert!(after.fault(fault_bit::WATCHDOG), "watchdog latched");
+    assert!(after.motors_stopped() && !after.tools.spray_valve);
+    let ms = (after.watchdog_trip_us - last.timestamp_us) as f64 / 1000.0;
+    println!(
+        "disconnect: motors at zero {ms:.1} ms (simulated board time) after the last command applied; watchdog {watchdog_ms:.0} ms"
+    );
+    assert!(ms <= watchdog_ms + 1.0 && ms <= 50.0, "{ms} ms");
+    // Latched until cleared, then the axis drives again.
+    let s = run(link.as_mut(), &cmd, 5);
+    assert!(s.iter().all(|s| s.motors_stopped()));
+    let clear = HostCommand {
+        clear_faults: true,
+        ..cmd
+    };
+    let s = run(link.as_mut(), &clear, 5);
+    assert!(!s.last().unwrap().fault(fault_bit::WATCHDOG));
+    assert!(!s.last().unwrap().motors_stopped());
+}
+
+#[test]
+fn bad_flags_and_files_exit_2_naming_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad_truth = dir.path().join("truth.json");
+    std::fs::write(&bad_truth, "{ not json").unwrap();
+    let bin = env!("CARGO_BIN_EXE_serra");
+    let cases: Vec<(Vec<String>, &str)> = vec![
+        (
+            vec!["--truth".into(), bad_truth.display().to_string()],
+            "truth.json",
+        ),
+        (
+            vec![
+                "--truth".into(),
+                dir.path().join("t.json").display().to_string(),
+                "--drop-rate".into(),
+                "1.5".into(),
+            ],
+            "drop_rate",
+        ),
+        (
+            vec![
+                "--truth".into(),
+                dir.path().join("t.json").display().to_string(),
+                "--stall-axis".into(),
+                "4".into(),
+            ],
+            "stall-axis",
+        ),
+        (
+            vec![
+                "--truth".into(),
+                dir.path().join("t.json").display().to_string(),
+                "--scenario".into(),
+                "/nonexistent/s.json".into(),
+            ],
+            "s.json",
+        ),
+    ];
+    for (args, needle) in cases {
+        let out = std::process::Command::new(bin)
+            .args(["sim", "--listen", "127.0.0.1:0"])
+            .args(&args)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(needle), "{args:?}: {err}");
+    }
+    // The bad truth file was not overwritten.
+    assert_eq!(std::fs::read_to_string(&bad_truth).unwrap(), "{ not json");
+}
