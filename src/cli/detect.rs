@@ -175,9 +175,13 @@ fn one_image(
             p.pot_radius_px = m.pixels_for_mm(0.5 * geo.pot_diameter_mm);
         }
     }
-    let same = det
-        .as_ref()
-        .map(|d| d.params().pot_radius_px == p.pot_radius_px);
+    if let Some(m) = &mapper {
+        // The beam from below the bench to well above the canopies.
+        p.laser_beam_px = m.beam_segment(geo.rim_x - 150.0, geo.rim_x + 300.0);
+    }
+    let same = det.as_ref().map(|d| {
+        d.params().pot_radius_px == p.pot_radius_px && d.params().laser_beam_px == p.laser_beam_px
+    });
     if same != Some(true) {
         match Detector::new(p) {
             Ok(d) => *det = Some(d),
@@ -254,6 +258,7 @@ pub fn to_json(path: &Path, d: &FrameDetections, mapper: Option<&BaseMapper>) ->
         "plants": plants,
         "empty_pots": empty,
         "laser_spot_px": d.laser_spot.map(|s| s.center_px),
+        "laser_spot": d.laser_spot,
     })
 }
 

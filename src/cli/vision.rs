@@ -191,6 +191,15 @@ impl BaseMapper {
         (s.is_finite() && s > 0.0).then(|| mm / s)
     }
 
+    /// The image of the laser beam between the planes `x_lo` and `x_hi`
+    /// (two end points, px), when both project into the image's plane.
+    pub fn beam_segment(&self, x_lo: f64, x_hi: f64) -> Option<([f64; 2], [f64; 2])> {
+        let ray = self.view.laser_ray();
+        let (_, a) = ray.hit_plane_x(x_lo)?;
+        let (_, b) = ray.hit_plane_x(x_hi)?;
+        Some((self.view.project_vec(&a)?, self.view.project_vec(&b)?))
+    }
+
     /// A pixel to the base-frame point on the rim plane.
     pub fn rim_point(&self, px: [f64; 2]) -> Option<Position> {
         self.view.pixel_to_plane(px, self.rim_x)

@@ -22,6 +22,8 @@
 //!    directions at the rim and a confidence.
 //!
 //! Angles in image space: 0 deg is +u (right), 90 deg is +v (down).
+//! Pixel coordinates put the origin at the top-left corner of the top-left
+//! pixel (pixel centres at +0.5), as the camera model and ground truth do.
 
 pub mod masks;
 pub mod measure;
@@ -81,6 +83,12 @@ pub struct DetectParams {
     pub min_free_gap_deg: f64,
     /// Look for the laser spot in every frame.
     pub laser: bool,
+    /// The image of the laser beam over the heights it can hit (two end
+    /// points, px), from the camera model; the spot is searched near it.
+    #[serde(default)]
+    pub laser_beam_px: Option<([f64; 2], [f64; 2])>,
+    /// Half-width of the band around the beam's image (px).
+    pub laser_band_px: f64,
 }
 
 impl Default for DetectParams {
@@ -93,6 +101,8 @@ impl Default for DetectParams {
             free_occupancy: 0.25,
             min_free_gap_deg: 15.0,
             laser: true,
+            laser_beam_px: None,
+            laser_band_px: 8.0,
         }
     }
 }
@@ -289,11 +299,41 @@ impl Detector {
         let laser_spot = if self.params.laser {
             match laser_off {
                 Some(off) => laser::find_spot_difference(bgr, off)?,
-                None => laser::find_spot(bgr)?,
+                None => match laser::find_spot(bgr)?.filter(|s| {
+                    self.params.laser_beam_px.is_none_or(|(a, b)| {
+                        laser::dist_to_segment(s.center_px, a, b) <= self.params.laser_band_px
+                    })
+                }) {
+                    Some(s) => Some(s),
+                    None => {
+                        let beam = self.params.laser_beam_px;
+                        laser::find_spot_tophat(bgr, beam, self.params.laser_band_px)?
+                            .filter(|s| s.score >= if beam.is_some() { 2.0 } else { 3.0 })
+                    }
+                },
             }
         } else {
             None
         };
+        // Report in the ground-truth convention: the origin at the top-left
+        // corner of the top-left pixel (pixel centres at +0.5).
+        let shift = |p: &mut [f64; 2]| {
+            p[0] += 0.5;
+            p[1] += 0.5;
+        };
+        for p in &mut plants {
+            shift(&mut p.center_px);
+            shift(&mut p.canopy_center_px);
+            p.outline.iter_mut().for_each(shift);
+        }
+        let mut empty_pots = empty_pots;
+        for e in &mut empty_pots {
+            shift(&mut e.center_px);
+        }
+        let mut laser_spot = laser_spot;
+        if let Some(s) = &mut laser_spot {
+            shift(&mut s.center_px);
+        }
         Ok(FrameDetections {
             width: w as u32,
             height: h as u32,

@@ -210,6 +210,164 @@ fn weighted_centre(
     }
 }
 
+/// Single-frame detection of a laser spot that need not saturate: the red
+/// channel's white top-hat (the red channel minus its opening by a disc
+/// larger than a spot) keeps small bright red features and removes flowers
+/// and leaves, which are larger. The strongest compact top-hat blob that is
+/// redder than its surround wins. With `beam` (the image of the laser beam
+/// over the heights it can hit, two end points), only a band of `band_px`
+/// around that segment is searched: the spot can be nowhere else.
+pub fn find_spot_tophat(
+    bgr: &Mat,
+    beam: Option<([f64; 2], [f64; 2])>,
+    band_px: f64,
+) -> Result<Option<LaserSpot>, DetectError> {
+    let (w, h) = (bgr.cols(), bgr.rows());
+    let rect = match beam {
+        Some((a, b)) => {
+            let pad = band_px + 12.0;
+            let x0 = (a[0].min(b[0]) - pad).floor().max(0.0) as i32;
+            let y0 = (a[1].min(b[1]) - pad).floor().max(0.0) as i32;
+            let x1 = ((a[0].max(b[0]) + pad).ceil() as i32).min(w - 1);
+            let y1 = ((a[1].max(b[1]) + pad).ceil() as i32).min(h - 1);
+            if x1 <= x0 + 4 || y1 <= y0 + 4 {
+                return Ok(None);
+            }
+            Rect::new(x0, y0, x1 - x0 + 1, y1 - y0 + 1)
+        }
+        None => Rect::new(0, 0, w, h),
+    };
+    let roi = Mat::roi(bgr, rect)?;
+    let mut ch = core::Vector::<Mat>::new();
+    core::split(&roi, &mut ch)?;
+    let (b, g, r) = (ch.get(0)?, ch.get(1)?, ch.get(2)?);
+    // Redness: R - (G + B) / 2, saturating at 0.
+    let mut gb = Mat::default();
+    core::add_weighted(&g, 0.5, &b, 0.5, 0.0, &mut gb, -1)?;
+    let mut red = Mat::default();
+    core::subtract(&r, &gb, &mut red, &core::no_array(), -1)?;
+    let mut bright = Mat::default();
+    core::add_weighted(&r, 0.5, &red, 0.5, 0.0, &mut bright, -1)?;
+    let k = imgproc::get_structuring_element(
+        imgproc::MORPH_ELLIPSE,
+        core::Size::new(17, 17),
+        core::Point::new(-1, -1),
+    )?;
+    let mut th = Mat::default();
+    imgproc::morphology_ex(
+        &bright,
+        &mut th,
+        imgproc::MORPH_TOPHAT,
+        &k,
+        core::Point::new(-1, -1),
+        1,
+        core::BORDER_REPLICATE,
+        core::Scalar::all(0.0),
+    )?;
+    let mut mask = Mat::default();
+    imgproc::threshold(&th, &mut mask, 35.0, 255.0, imgproc::THRESH_BINARY)?;
+    let mut labels = Mat::default();
+    let mut stats = Mat::default();
+    let mut cents = Mat::default();
+    let n = imgproc::connected_components_with_stats(
+        &mask,
+        &mut labels,
+        &mut stats,
+        &mut cents,
+        8,
+        core::CV_32S,
+    )?;
+    let tv = th.data_bytes()?.to_vec();
+    let rw = rect.width as usize;
+    let mut best: Option<(f64, [f64; 2], f64)> = None;
+    for i in 1..n {
+        let st = |k| stats.at_2d::<i32>(i, k).copied();
+        let (bw, bh, area) = (
+            st(imgproc::CC_STAT_WIDTH)?,
+            st(imgproc::CC_STAT_HEIGHT)?,
+            st(imgproc::CC_STAT_AREA)?,
+        );
+        let rad = 0.5 * f64::from(bw.max(bh));
+        if rad > 8.0 || area < 3 {
+            continue;
+        }
+        let aspect = f64::from(bw.min(bh)) / f64::from(bw.max(bh));
+        let fill = f64::from(area) / (std::f64::consts::PI * rad * rad).max(1.0);
+        if aspect < 0.5 || fill < 0.45 {
+            continue;
+        }
+        let c = [*cents.at_2d::<f64>(i, 0)?, *cents.at_2d::<f64>(i, 1)?];
+        let full = [c[0] + f64::from(rect.x), c[1] + f64::from(rect.y)];
+        if let Some((a, b)) = beam {
+            if dist_to_segment(full, a, b) > band_px {
+                continue;
+            }
+        }
+        // Peak top-hat value in the blob.
+        let (x0, y0) = (
+            st(imgproc::CC_STAT_LEFT)? as usize,
+            st(imgproc::CC_STAT_TOP)? as usize,
+        );
+        let mut peak = 0u8;
+        for y in y0..y0 + bh as usize {
+            for x in x0..x0 + bw as usize {
+                peak = peak.max(tv[y * rw + x]);
+            }
+        }
+        let score = f64::from(peak) * aspect * fill.min(1.0);
+        if best.map(|b| score > b.0).unwrap_or(true) {
+            best = Some((score, full, rad));
+        }
+    }
+    let Some((score, c, rad)) = best else {
+        return Ok(None);
+    };
+    // Sub-pixel: top-hat-weighted centroid above half the local peak.
+    let (cx, cy) = (c[0] - f64::from(rect.x), c[1] - f64::from(rect.y));
+    let rr = rad + 3.0;
+    let (mut s, mut sx, mut sy, mut pk) = (0.0, 0.0, 0.0, 0.0f64);
+    let rh = rect.height as usize;
+    let xr = ((cx - rr).floor().max(0.0) as usize)..=((cx + rr).ceil() as usize).min(rw - 1);
+    let yr = ((cy - rr).floor().max(0.0) as usize)..=((cy + rr).ceil() as usize).min(rh - 1);
+    for y in yr.clone() {
+        for x in xr.clone() {
+            pk = pk.max(f64::from(tv[y * rw + x]));
+        }
+    }
+    for y in yr {
+        for x in xr.clone() {
+            let v = f64::from(tv[y * rw + x]) - 0.3 * pk;
+            if v > 0.0 && (x as f64 - cx).hypot(y as f64 - cy) <= rr {
+                s += v;
+                sx += v * x as f64;
+                sy += v * y as f64;
+            }
+        }
+    }
+    let center = if s > 0.0 {
+        [sx / s + f64::from(rect.x), sy / s + f64::from(rect.y)]
+    } else {
+        c
+    };
+    Ok(Some(LaserSpot {
+        center_px: center,
+        radius_px: rad,
+        score: score / 40.0,
+    }))
+}
+
+/// Distance from `p` to the segment `a`-`b` (px).
+pub fn dist_to_segment(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
+    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+    let l2 = dx * dx + dy * dy;
+    let t = if l2 > 0.0 {
+        (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / l2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (p[0] - a[0] - t * dx).hypot(p[1] - a[1] - t * dy)
+}
+
 /// Laser spot from a laser-on and a laser-off frame of the same view.
 pub fn find_spot_difference(on: &Mat, off: &Mat) -> Result<Option<LaserSpot>, DetectError> {
     if on.size()? != off.size()? || on.typ() != off.typ() {
