@@ -25,11 +25,13 @@
 //! Pixel coordinates put the origin at the top-left corner of the top-left
 //! pixel (pixel centres at +0.5), as the camera model and ground truth do.
 
+pub mod baseline;
 pub mod masks;
 pub mod measure;
 pub mod overlay;
 pub mod pot;
 pub mod segment;
+pub mod synthetic;
 
 use opencv::core::{Mat, Size};
 use opencv::prelude::*;
@@ -210,6 +212,12 @@ pub fn read_image(path: &std::path::Path) -> Result<Mat, DetectError> {
     Ok(m)
 }
 
+/// Set the number of OpenCV worker threads (1 for a single-thread pipeline).
+pub fn set_opencv_threads(n: i32) -> Result<(), DetectError> {
+    opencv::core::set_num_threads(n)?;
+    Ok(())
+}
+
 /// Width and height of a frame (px).
 pub fn frame_size(m: &Mat) -> (u32, u32) {
     (m.cols().max(0) as u32, m.rows().max(0) as u32)
@@ -229,6 +237,20 @@ impl Detector {
             params,
             small: Mat::default(),
         })
+    }
+
+    /// The frame at half resolution.
+    fn half(&self, bgr: &Mat) -> Result<Mat, DetectError> {
+        let mut out = Mat::default();
+        imgproc::resize(
+            bgr,
+            &mut out,
+            Size::new(bgr.cols() / 2, bgr.rows() / 2),
+            0.0,
+            0.0,
+            imgproc::INTER_AREA,
+        )?;
+        Ok(out)
     }
 
     /// The parameters.
@@ -307,8 +329,23 @@ impl Detector {
                     Some(s) => Some(s),
                     None => {
                         let beam = self.params.laser_beam_px;
-                        laser::find_spot_tophat(bgr, beam, self.params.laser_band_px)?
-                            .filter(|s| s.score >= if beam.is_some() { 2.0 } else { 3.0 })
+                        match beam {
+                            Some(_) => {
+                                laser::find_spot_tophat(bgr, beam, self.params.laser_band_px)?
+                                    .filter(|s| s.score >= 2.0)
+                            }
+                            // No beam known: search the half-resolution
+                            // frame, then refine at full resolution.
+                            None => laser::find_spot_tophat_sized(&self.half(bgr)?, None, 4.0, 4)?
+                                .filter(|s| s.score >= 3.0)
+                                .map(|s| {
+                                    let c =
+                                        [2.0 * s.center_px[0] + 0.5, 2.0 * s.center_px[1] + 0.5];
+                                    laser::find_spot_tophat(bgr, Some((c, c)), 6.0)
+                                })
+                                .transpose()?
+                                .flatten(),
+                        }
                     }
                 },
             }
@@ -356,101 +393,8 @@ fn working_scale(pot_radius_px: f64, w: i32, h: i32) -> i32 {
 }
 
 #[cfg(test)]
-pub(crate) mod testimg {
-    //! Synthetic frames for the unit tests: a bench, pots, leaf rosettes.
-    use opencv::core::{Mat, Point, Scalar, Size, CV_8UC3};
-    use opencv::imgproc;
-
-    /// A plant to draw.
-    pub struct Drawn {
-        pub c: (i32, i32),
-        pub pot_r: i32,
-        pub canopy_r: i32,
-        pub leaves: i32,
-        pub flowers: i32,
-        pub phase: f64,
-    }
-
-    /// Draw a frame: grey-brown bench, dark pots, green elliptical leaves.
-    pub fn frame(w: i32, h: i32, plants: &[Drawn], empty: &[(i32, i32, i32)]) -> Mat {
-        let mut m = Mat::new_size_with_default(
-            Size::new(w, h),
-            CV_8UC3,
-            Scalar::new(95.0, 110.0, 120.0, 0.0),
-        )
-        .unwrap();
-        for &(x, y, r) in empty {
-            pot(&mut m, (x, y), r);
-        }
-        for p in plants {
-            pot(&mut m, p.c, p.pot_r);
-            for k in 0..p.leaves {
-                let a = p.phase + f64::from(k) * std::f64::consts::TAU / f64::from(p.leaves);
-                let len = f64::from(p.canopy_r) * 0.5;
-                let cx = f64::from(p.c.0) + a.cos() * len;
-                let cy = f64::from(p.c.1) + a.sin() * len;
-                imgproc::ellipse(
-                    &mut m,
-                    Point::new(cx as i32, cy as i32),
-                    Size::new((len) as i32, (len * 0.42) as i32),
-                    a.to_degrees(),
-                    0.0,
-                    360.0,
-                    Scalar::new(40.0, 120.0 + f64::from(k % 3) * 15.0, 50.0, 0.0),
-                    -1,
-                    imgproc::LINE_8,
-                    0,
-                )
-                .unwrap();
-            }
-            for k in 0..p.flowers {
-                let a = p.phase + 0.3 + f64::from(k) * std::f64::consts::TAU / f64::from(p.flowers);
-                let d = f64::from(p.canopy_r) * 0.35;
-                let fx = f64::from(p.c.0) + a.cos() * d;
-                let fy = f64::from(p.c.1) + a.sin() * d;
-                imgproc::circle(
-                    &mut m,
-                    Point::new(fx as i32, fy as i32),
-                    (f64::from(p.pot_r) * 0.18).max(3.0) as i32,
-                    Scalar::new(160.0, 60.0, 230.0, 0.0),
-                    -1,
-                    imgproc::LINE_8,
-                    0,
-                )
-                .unwrap();
-            }
-        }
-        m
-    }
-
-    fn pot(m: &mut Mat, c: (i32, i32), r: i32) {
-        let p = Point::new(c.0, c.1);
-        imgproc::circle(
-            m,
-            p,
-            r,
-            Scalar::new(30.0, 30.0, 35.0, 0.0),
-            -1,
-            imgproc::LINE_8,
-            0,
-        )
-        .unwrap();
-        imgproc::circle(
-            m,
-            p,
-            r * 85 / 100,
-            Scalar::new(30.0, 50.0, 75.0, 0.0),
-            -1,
-            imgproc::LINE_8,
-            0,
-        )
-        .unwrap();
-    }
-}
-
-#[cfg(test)]
 mod tests {
-    use super::testimg::*;
+    use super::synthetic::*;
     use super::*;
 
     fn grid(rows: i32, cols: i32, pitch: i32, canopy_r: i32) -> Vec<Drawn> {
@@ -473,7 +417,7 @@ mod tests {
     #[test]
     fn finds_every_plant_of_a_touching_grid() {
         let plants = grid(3, 4, 130, 72);
-        let img = frame(600, 450, &plants, &[]);
+        let img = frame(600, 450, &plants, &[]).unwrap();
         let mut d = Detector::new(DetectParams {
             pot_radius_px: Some(40.0),
             ..Default::default()
@@ -500,7 +444,7 @@ mod tests {
     #[test]
     fn canopy_radius_is_measured_from_the_stem() {
         let plants = grid(2, 3, 170, 70);
-        let img = frame(600, 420, &plants, &[]);
+        let img = frame(600, 420, &plants, &[]).unwrap();
         let mut d = Detector::new(DetectParams {
             pot_radius_px: Some(40.0),
             ..Default::default()
@@ -516,7 +460,7 @@ mod tests {
 
     #[test]
     fn an_empty_bench_has_no_plants() {
-        let img = frame(400, 300, &[], &[]);
+        let img = frame(400, 300, &[], &[]).unwrap();
         let mut d = Detector::new(DetectParams::default()).unwrap();
         let out = d.detect(&img).unwrap();
         assert!(out.plants.is_empty(), "{:?}", out.plants);
@@ -526,7 +470,7 @@ mod tests {
     fn empty_pots_are_pots_without_plants() {
         let mut plants = grid(1, 2, 160, 70);
         plants.truncate(2);
-        let img = frame(620, 260, &plants, &[(500, 100, 40)]);
+        let img = frame(620, 260, &plants, &[(500, 100, 40)]).unwrap();
         let mut d = Detector::new(DetectParams {
             pot_radius_px: Some(40.0),
             ..Default::default()

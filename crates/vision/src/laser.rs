@@ -222,6 +222,17 @@ pub fn find_spot_tophat(
     beam: Option<([f64; 2], [f64; 2])>,
     band_px: f64,
 ) -> Result<Option<LaserSpot>, DetectError> {
+    find_spot_tophat_sized(bgr, beam, band_px, 8)
+}
+
+/// [`find_spot_tophat`] with the top-hat disc radius `k_r` (px) and the
+/// largest blob radius scaled with it (for reduced frames).
+pub fn find_spot_tophat_sized(
+    bgr: &Mat,
+    beam: Option<([f64; 2], [f64; 2])>,
+    band_px: f64,
+    k_r: i32,
+) -> Result<Option<LaserSpot>, DetectError> {
     let (w, h) = (bgr.cols(), bgr.rows());
     let rect = match beam {
         Some((a, b)) => {
@@ -250,7 +261,7 @@ pub fn find_spot_tophat(
     core::add_weighted(&r, 0.5, &red, 0.5, 0.0, &mut bright, -1)?;
     let k = imgproc::get_structuring_element(
         imgproc::MORPH_ELLIPSE,
-        core::Size::new(17, 17),
+        core::Size::new(2 * k_r + 1, 2 * k_r + 1),
         core::Point::new(-1, -1),
     )?;
     let mut th = Mat::default();
@@ -288,7 +299,7 @@ pub fn find_spot_tophat(
             st(imgproc::CC_STAT_AREA)?,
         );
         let rad = 0.5 * f64::from(bw.max(bh));
-        if rad > 8.0 || area < 3 {
+        if rad > f64::from(k_r) || area < 3.min(k_r) {
             continue;
         }
         let aspect = f64::from(bw.min(bh)) / f64::from(bw.max(bh));

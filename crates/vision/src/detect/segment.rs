@@ -45,23 +45,29 @@ pub fn split(m: &Masks, r: f64, p: &DetectParams) -> Result<Segmentation, Detect
     let mut f = Mat::default();
     m.canopy.convert_to(&mut f, CV_32F, 1.0 / 255.0, 0.0)?;
     let sigma = (0.55 * r).max(1.5);
-    let k = ((sigma * 3.0).ceil() as i32) * 2 + 1;
-    let mut density = Mat::default();
-    imgproc::gaussian_blur(
-        &f,
-        &mut density,
-        Size::new(k, k),
-        sigma,
-        sigma,
-        core::BORDER_CONSTANT,
-    )?;
-    // Local maxima within the spacing radius.
+    // Three box blurs approximate the Gaussian at a cost independent of
+    // sigma: each pass of width b adds (b^2 - 1) / 12 to the variance.
+    let b = (((4.0 * sigma * sigma + 1.0).sqrt().round() as i32) | 1).max(3);
+    let mut density = f;
+    for _ in 0..3 {
+        let mut next = Mat::default();
+        imgproc::blur(
+            &density,
+            &mut next,
+            Size::new(b, b),
+            Point::new(-1, -1),
+            core::BORDER_CONSTANT,
+        )?;
+        density = next;
+    }
+    // Local maxima within the spacing radius (a square window: separable).
     let spacing = p.marker_spacing * r;
+    let half = (spacing * 0.5).max(1.0) as i32;
     let mut dil = Mat::default();
     imgproc::dilate(
         &density,
         &mut dil,
-        &disc((spacing * 0.6).max(1.0) as i32)?,
+        &Mat::ones(2 * half + 1, 2 * half + 1, core::CV_8U)?.to_mat()?,
         Point::new(-1, -1),
         1,
         core::BORDER_CONSTANT,
