@@ -1,0 +1,242 @@
+//! End-to-end: the real `serra detect`, `serra map` and `serra vision eval`
+//! on synthetic frames written to a temporary folder (and on the committed
+//! fixtures when present).
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn serra(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_serra"))
+        .args(args)
+        .output()
+        .expect("the serra binary runs")
+}
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// A synthetic frame: the vision crate's test pallet, written as PNG by
+/// the binary's own dependency chain (`serra fixtures` may not exist yet),
+/// so we draw it with plain PNG encoding here.
+fn write_pallet(path: &Path, w: u32, h: u32) {
+    let mut img = image::RgbImage::from_pixel(w, h, image::Rgb([120, 110, 95]));
+    let (pw, ph) = (w / 4, h / 3);
+    for r in 0..3 {
+        for c in 0..4 {
+            let (cx, cy) = ((pw / 2 + c * pw) as f64, (ph / 2 + r * ph) as f64);
+            let pot = pw.min(ph) as f64 * 0.3;
+            for y in 0..h {
+                for x in 0..w {
+                    let (dx, dy) = (x as f64 - cx, y as f64 - cy);
+                    let d = dx.hypot(dy);
+                    let a = dy.atan2(dx);
+                    // A rosette of 9 leaves out to 1.6 pot radii.
+                    let lobe = 0.75 + 0.25 * (9.0 * a + (r * 4 + c) as f64).cos();
+                    if d < 1.6 * pot * lobe {
+                        img.put_pixel(
+                            x,
+                            y,
+                            image::Rgb([50, 130 + ((x / 7 + y / 5) % 3) as u8 * 10, 40]),
+                        );
+                    } else if d < pot {
+                        img.put_pixel(x, y, image::Rgb([35, 30, 30]));
+                    }
+                }
+            }
+        }
+    }
+    img.save(path).expect("write the frame");
+}
+
+#[test]
+fn detect_prints_the_contract_json_and_reports_bad_files_without_losing_others() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = dir.path().join("pallet.png");
+    write_pallet(&good, 640, 480);
+    let bad = dir.path().join("broken.png");
+    std::fs::write(&bad, b"this is not a PNG").unwrap();
+    let missing = dir.path().join("missing.png");
+    let overlay = dir.path().join("ov");
+    let out = serra(&[
+        "detect",
+        good.to_str().unwrap(),
+        bad.to_str().unwrap(),
+        missing.to_str().unwrap(),
+        "--json",
+        "--overlay",
+        overlay.to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "bad files must give a non-zero exit");
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("broken.png") && stderr.contains("missing.png"),
+        "{stderr}"
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON on stdout");
+    let arr = v.as_array().expect("an array");
+    assert_eq!(arr.len(), 1, "the good image is still processed");
+    let im = &arr[0];
+    assert_eq!(im["width"], 640);
+    assert_eq!(im["height"], 480);
+    assert!(im["image"].as_str().unwrap().ends_with("pallet.png"));
+    assert!(im["empty_pots"].is_array());
+    assert!(im.get("laser_spot_px").is_some());
+    let plants = im["plants"].as_array().unwrap();
+    assert_eq!(plants.len(), 12, "{plants:?}");
+    for p in plants {
+        for k in [
+            "id",
+            "center_px",
+            "pot_radius_px",
+            "canopy_center_px",
+            "canopy_radius_px",
+            "canopy_area_px",
+            "flowers",
+            "free_directions_deg",
+            "confidence",
+            "center_mm",
+        ] {
+            assert!(p.get(k).is_some(), "plant lacks {k}: {p}");
+        }
+        assert!(
+            p["center_mm"].is_null(),
+            "no camera given: center_mm is null"
+        );
+        let c = p["confidence"].as_f64().unwrap();
+        assert!((0.0..=1.0).contains(&c));
+    }
+    assert!(overlay.join("pallet.overlay.png").is_file());
+}
+
+#[test]
+fn detect_with_camera_and_pose_gives_base_frame_positions() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = dir.path().join("pallet.png");
+    write_pallet(&good, 640, 480);
+    let cam = root().join("fixtures/camera.toml");
+    let out = serra(&[
+        "detect",
+        good.to_str().unwrap(),
+        "--json",
+        "--camera",
+        cam.to_str().unwrap(),
+        "--pose",
+        "10,20,0",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    for p in v[0]["plants"].as_array().unwrap() {
+        let m = &p["center_mm"];
+        assert!(m["x"].as_f64().unwrap() < 0.0, "{m}");
+        assert!(m["y"].is_f64() && m["z"].is_f64());
+    }
+    let bad = serra(&["detect", good.to_str().unwrap(), "--pose", "1,2"]);
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("--pose"));
+}
+
+#[test]
+fn map_merges_views_into_a_valid_plant_map() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = dir.path().join("a.png");
+    let b = dir.path().join("b.png");
+    write_pallet(&a, 640, 480);
+    write_pallet(&b, 640, 480);
+    let poses = dir.path().join("poses.csv");
+    std::fs::write(&poses, "image,u1,u2,u3\na.png,10,20,0\nb.png,10,20,0\n").unwrap();
+    let out_map = dir.path().join("map.json");
+    let out = serra(&[
+        "map",
+        a.to_str().unwrap(),
+        b.to_str().unwrap(),
+        "--poses",
+        poses.to_str().unwrap(),
+        "--out",
+        out_map.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let map = serra_vision::plant_map::PlantMap::from_file(&out_map).expect("a valid plant map");
+    // The same view twice: every plant once.
+    assert_eq!(map.plants.len(), 12, "{:?}", map.plants);
+    let text = std::fs::read_to_string(&out_map).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    for p in v["plants"].as_array().unwrap() {
+        for k in [
+            "id",
+            "position",
+            "pot_radius_mm",
+            "canopy_radius_mm",
+            "canopy_height_mm",
+            "free_directions_deg",
+        ] {
+            assert!(p.get(k).is_some(), "{k} missing: {p}");
+        }
+    }
+    // An image without a pose is an error for that image only.
+    let c = dir.path().join("c.png");
+    write_pallet(&c, 640, 480);
+    let out = serra(&[
+        "map",
+        a.to_str().unwrap(),
+        c.to_str().unwrap(),
+        "--poses",
+        poses.to_str().unwrap(),
+        "--out",
+        out_map.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("c.png"));
+    assert!(out_map.is_file());
+}
+
+#[test]
+fn eval_refuses_a_missing_folder_and_scores_the_committed_fixtures() {
+    let out = serra(&["vision", "eval", "--fixtures", "/nonexistent/fixtures"]);
+    assert_eq!(out.status.code(), Some(2));
+    let fixtures = root().join("fixtures/images");
+    if !fixtures.is_dir() {
+        eprintln!(
+            "skipping the fixture evaluation: {} is absent",
+            fixtures.display()
+        );
+        return;
+    }
+    let out = serra(&[
+        "vision",
+        "eval",
+        "--fixtures",
+        fixtures.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let s = &v["summary"];
+    for k in [
+        "recall",
+        "precision",
+        "centre_err_mm",
+        "canopy_radius_err_pct",
+        "laser_err_px",
+    ] {
+        assert!(s.get(k).is_some(), "summary lacks {k}");
+    }
+    // Regression floors measured on the committed fixtures (see
+    // docs/vision.md); the laser spot meets its target.
+    assert!(s["laser_err_px"]["median"].as_f64().unwrap() <= 0.5, "{s}");
+    assert!(s["recall"].as_f64().unwrap() >= 0.6, "{s}");
+    assert!(s["precision"].as_f64().unwrap() >= 0.75, "{s}");
+}
