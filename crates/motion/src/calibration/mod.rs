@@ -3,4 +3,15 @@
 //! measured end-effector positions or from the raw wire lengths of the
 //! two-wire measuring system.
 
+pub mod measurements;
+pub mod model;
+pub mod report;
+pub mod simulate;
+pub mod solver;
 pub mod table;
+pub mod two_wire;
+
+pub use measurements::{Measurement, MeasurementSet};
+pub use model::{CalibModel, Param};
+pub use report::{calibrate, BacklashMode, CalibrateOptions, Report};
+pub use solver::{CalibrationError, FitOptions, Loss};
