@@ -263,3 +263,55 @@ fn bad_flags_and_files_exit_2_naming_them() {
     // The bad truth file was not overwritten.
     assert_eq!(std::fs::read_to_string(&bad_truth).unwrap(), "{ not json");
 }
+
+#[test]
+fn lossy_link_never_applies_a_corrupted_command() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = Sim::start(
+        &dir.path().join("truth.json"),
+        &[
+            "--drop-rate",
+            "0.01",
+            "--corrupt-rate",
+            "0.01",
+            "--seed",
+            "5",
+        ],
+    );
+    let mut link = connect(&sim.uri()).unwrap();
+    let period = Duration::from_secs_f64(link.board().period_s());
+    // Every command differs, so a corrupted one applied would show as a
+    // PWM that matches none sent with its echo.
+    let mut sent = std::collections::HashMap::new();
+    let mut checked = 0;
+    let mut next = Instant::now();
+    for k in 0..750u32 {
+        let d = f64::from(k % 97) / 1000.0 - 0.05;
+        let cmd = HostCommand {
+            pwm: [d, -d, d / 2.0],
+            ..HostCommand::default()
+        };
+        let st = link.cycle(&cmd).expect("link stays up");
+        sent.insert(link.last_command_seq().unwrap(), cmd);
+        if let Some(s) = st {
+            let c = sent.get(&s.echo_seq).expect("echo of a command sent");
+            for i in 0..3 {
+                assert_eq!(
+                    s.pwm_applied[i],
+                    serra_motion::link::protocol::duty_to_raw(c.pwm[i]),
+                    "axis {i} at echo {}",
+                    s.echo_seq
+                );
+            }
+            checked += 1;
+        }
+        next += period;
+        if let Some(w) = next.checked_duration_since(Instant::now()) {
+            std::thread::sleep(w);
+        }
+    }
+    let st = link.stats();
+    println!("1 % drop + 1 % corrupt, 750 cycles: {checked} statuses checked, {st:?}");
+    assert!(checked > 650);
+    assert!(st.timeouts > 0, "losses must show");
+}

@@ -186,6 +186,12 @@ pub trait HardwareLink: Send {
         false
     }
 
+    /// Sequence number of the last COMMAND sent (match it with a status's
+    /// `echo_seq`); `None` before the first.
+    fn last_command_seq(&self) -> Option<u32> {
+        None
+    }
+
     /// The sensor scale in force (from the handshake).
     fn scale(&self) -> SensorScale {
         self.board().scale

@@ -316,4 +316,8 @@ impl<T: Transport> HardwareLink for Session<T> {
     fn simulated_time(&self) -> bool {
         self.transport.now_us().is_some()
     }
+
+    fn last_command_seq(&self) -> Option<u32> {
+        self.sent.back().map(|(s, _)| *s)
+    }
 }

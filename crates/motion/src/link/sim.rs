@@ -194,6 +194,9 @@ impl HardwareLink for SimLink {
     fn simulated_time(&self) -> bool {
         true
     }
+    fn last_command_seq(&self) -> Option<u32> {
+        self.session.last_command_seq()
+    }
 }
 
 #[cfg(test)]

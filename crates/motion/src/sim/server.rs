@@ -128,10 +128,12 @@ impl SimServer {
                     self.board.latched_faults()
                 );
             }
-            let next = start + tick.mul_f64((steps_done + 1) as f64);
+            // Poll the socket at four times the physics rate, so a reply
+            // leaves within a quarter of a step of its command.
+            let next_step = start + tick.mul_f64((steps_done + 1) as f64);
             let now = Instant::now();
-            if next > now {
-                std::thread::sleep(next - now);
+            if next_step > now {
+                std::thread::sleep((next_step - now).min(tick / 4));
             }
         }
         self.stats.up = self.up.stats;
