@@ -71,3 +71,71 @@ impl Transport for SerialTransport {
         format!("serial://{}?baud={}", self.path, self.baud)
     }
 }
+
+#[cfg(all(test, unix))]
+mod tests {
+    use std::io::{Read, Write};
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::Arc;
+    use std::time::Duration;
+
+    use serialport::{SerialPort, TTYPort};
+
+    use super::*;
+    use crate::link::{connect, HostCommand};
+    use crate::sim::{SimBoard, SimConfig};
+
+    /// A session over a pseudo-terminal, the simulated board at the master end.
+    #[test]
+    fn session_over_a_pty() {
+        let Ok((mut master, slave)) = TTYPort::pair() else {
+            eprintln!("no pseudo-terminals here; skipped");
+            return;
+        };
+        let Some(name) = slave.name() else { return };
+        drop(slave);
+        let stop = Arc::new(AtomicBool::new(false));
+        let s2 = Arc::clone(&stop);
+        let board_thread = std::thread::spawn(move || {
+            let mut board = SimBoard::new(SimConfig::reference()).unwrap();
+            let _ = master.set_timeout(Duration::from_millis(1));
+            let mut buf = [0u8; 256];
+            while !s2.load(Ordering::Relaxed) {
+                if let Ok(n) = master.read(&mut buf) {
+                    let mut out = Vec::new();
+                    board.receive_bytes(&buf[..n], &mut out);
+                    for r in out {
+                        let _ = master.write_all(&r);
+                    }
+                }
+                board.step();
+            }
+            board.counters
+        });
+        let mut link = connect(&format!("serial://{name}?baud=115200")).unwrap();
+        assert!(link.describe().starts_with("serial://"));
+        assert_eq!(link.board().cycle_hz, 250);
+        let mut got = 0;
+        for _ in 0..50 {
+            if link.cycle(&HostCommand::default()).unwrap().is_some() {
+                got += 1;
+            }
+        }
+        stop.store(true, Ordering::Relaxed);
+        let counters = board_thread.join().unwrap();
+        // Replies that miss the 3.2 ms window on a busy machine are late,
+        // not lost: count only that most came back and every frame was clean.
+        assert!(got >= 25, "{got} of 50");
+        assert!(counters.commands_applied >= 40, "{counters:?}");
+        assert_eq!(counters.frames_bad, 0);
+    }
+
+    #[test]
+    fn missing_port_is_a_clear_error() {
+        let e = SerialTransport::open("/dev/serra-no-such-port", 9600)
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(e.contains("/dev/serra-no-such-port"), "{e}");
+    }
+}

@@ -459,3 +459,83 @@ mod tool_tests {
         assert_eq!(t.treatments.spray, 2, "{t:?}");
     }
 }
+
+#[cfg(test)]
+mod fault_tests {
+    use super::*;
+    use crate::link::protocol::{fault_bit, switch_bit};
+
+    #[test]
+    fn delayed_replies_arrive_late_in_order() {
+        let mut cfg = SimConfig::reference();
+        cfg.link_faults.delay_ms = 10.0;
+        let mut l = SimLink::open(cfg, LinkOptions::default()).unwrap();
+        let mut last_echo = None;
+        let mut none = 0;
+        for _ in 0..200 {
+            match l.cycle(&HostCommand::default()).unwrap() {
+                Some(s) => {
+                    let seq = l.last_command_seq().unwrap();
+                    // 10 ms late at 4 ms per cycle: two or three cycles behind.
+                    assert!(
+                        (2..=3).contains(&seq.wrapping_sub(s.echo_seq)),
+                        "{seq} {}",
+                        s.echo_seq
+                    );
+                    if let Some(e) = last_echo {
+                        assert!(s.echo_seq > e, "never an older status than before");
+                    }
+                    last_echo = Some(s.echo_seq);
+                }
+                None => none += 1,
+            }
+        }
+        assert!(none <= 3, "{none} cycles without any status");
+        assert!(l.stats().late_replies > 190);
+    }
+
+    #[test]
+    fn stuck_sensor_freezes_the_reading_while_the_axis_moves() {
+        let mut cfg = SimConfig::reference();
+        cfg.faults.stuck_sensor = Some(1);
+        cfg.faults.fault_after_s = 0.1;
+        let mut l = SimLink::open(cfg, LinkOptions::default()).unwrap();
+        let cmd = HostCommand {
+            pwm: [0.0, 1.0, 0.0],
+            ..HostCommand::default()
+        };
+        let mut adc = Vec::new();
+        for _ in 0..200 {
+            if let Some(s) = l.cycle(&cmd).unwrap() {
+                if s.timestamp_us > 150_000 {
+                    adc.push(s.adc[0]);
+                }
+            }
+        }
+        assert!(adc.windows(2).all(|w| w[0] == w[1]), "reading frozen");
+        assert!(
+            l.sim().cell.true_u()[1] > 37.6 + 3.0,
+            "while the axis moved"
+        );
+    }
+
+    #[test]
+    fn estop_stops_everything_and_clears_only_when_released() {
+        let mut cfg = SimConfig::reference();
+        cfg.faults.estop_at_s = Some(0.2);
+        let mut l = SimLink::open(cfg, LinkOptions::default()).unwrap();
+        let cmd = HostCommand {
+            pwm: [0.5, 0.5, 0.5],
+            clear_faults: true,
+            ..HostCommand::default()
+        };
+        let mut last = None;
+        for _ in 0..100 {
+            last = l.cycle(&cmd).unwrap().or(last);
+        }
+        let s = last.unwrap();
+        assert!(s.switch(switch_bit::ESTOP));
+        assert!(s.fault(fault_bit::ESTOP), "clear refused while pressed");
+        assert!(s.motors_stopped());
+    }
+}
