@@ -5,7 +5,6 @@
 
 use opencv::core::{self, Mat, Point, Scalar, Size, Vector};
 use opencv::imgproc;
-use opencv::prelude::*;
 
 use super::DetectError;
 

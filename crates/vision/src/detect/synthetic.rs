@@ -3,7 +3,6 @@
 
 use opencv::core::{Mat, Point, Scalar, Size, CV_8UC3};
 use opencv::imgproc;
-use opencv::prelude::*;
 
 use super::DetectError;
 
