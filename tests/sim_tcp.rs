@@ -315,3 +315,23 @@ fn lossy_link_never_applies_a_corrupted_command() {
     assert!(checked > 650);
     assert!(st.timeouts > 0, "losses must show");
 }
+
+#[test]
+fn a_killed_simulator_is_a_clean_loss_with_its_reason() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = Sim::start(&dir.path().join("truth.json"), &[]);
+    let uri = sim.uri();
+    let mut link = connect(&uri).unwrap();
+    run(link.as_mut(), &HostCommand::default(), 10);
+    drop(sim); // kills the process
+    let err = loop {
+        match link.cycle(&HostCommand::default()) {
+            Ok(_) => std::thread::sleep(Duration::from_millis(4)),
+            Err(e) => break e.to_string(),
+        }
+    };
+    println!("{err}");
+    assert!(err.contains("lost") && err.contains(&uri), "{err}");
+    let again = link.reconnect().unwrap_err().to_string();
+    assert!(again.contains("cannot open"), "{again}");
+}

@@ -203,8 +203,19 @@ pub fn connect(uri: &str) -> Result<Box<dyn HardwareLink>, LinkError> {
     connect_with(uri, LinkOptions::default())
 }
 
-/// Open a link from its URI with options, and handshake.
+/// Open a link from its URI with options, and handshake. `sim` builds the
+/// reference cell (nominal robot, built-in scenario, no truth file).
 pub fn connect_with(uri: &str, opts: LinkOptions) -> Result<Box<dyn HardwareLink>, LinkError> {
+    connect_with_sim(uri, opts, crate::sim::SimConfig::reference())
+}
+
+/// Open a link from its URI with options; a `sim` URI builds its in-process
+/// board from `sim` (robot, scenario, truth file, faults), other URIs ignore it.
+pub fn connect_with_sim(
+    uri: &str,
+    opts: LinkOptions,
+    sim: crate::sim::SimConfig,
+) -> Result<Box<dyn HardwareLink>, LinkError> {
     opts.validate()?;
     match LinkUri::parse(uri)? {
         LinkUri::Tcp { host, port } => {
@@ -215,9 +226,6 @@ pub fn connect_with(uri: &str, opts: LinkOptions) -> Result<Box<dyn HardwareLink
             let t = serial::SerialTransport::open(&path, baud)?;
             Ok(Box::new(Session::open(t, opts)?))
         }
-        LinkUri::Sim => Ok(Box::new(SimLink::open(
-            crate::sim::SimConfig::default(),
-            opts,
-        )?)),
+        LinkUri::Sim => Ok(Box::new(SimLink::open(sim, opts)?)),
     }
 }

@@ -539,3 +539,28 @@ mod fault_tests {
         assert!(s.motors_stopped());
     }
 }
+
+#[cfg(test)]
+mod determinism_tests {
+    use super::*;
+
+    fn trace(seed: u64) -> Vec<BoardStatus> {
+        let mut cfg = SimConfig::reference();
+        cfg.seed = seed;
+        cfg.link_faults.drop_rate = 0.05;
+        cfg.link_faults.corrupt_rate = 0.05;
+        let mut l = SimLink::open(cfg, LinkOptions::default()).unwrap();
+        let cmd = HostCommand {
+            pwm: [0.7, -0.4, 0.3],
+            ..HostCommand::default()
+        };
+        (0..300).filter_map(|_| l.cycle(&cmd).unwrap()).collect()
+    }
+
+    #[test]
+    fn same_seed_same_run_other_seed_other_noise() {
+        let a = trace(9);
+        assert_eq!(a, trace(9));
+        assert_ne!(a, trace(10));
+    }
+}
