@@ -22,12 +22,17 @@ use super::robot::{load_robot, load_tool, write_stdout};
 /// Subcommands of `serra calibrate`.
 #[derive(clap::Subcommand)]
 pub enum Command {
-    /// Simulate the paper's experiment: a perturbed "true" robot, ~100 grid
-    /// points on the horizontal plane, each visited from several sides
-    /// (backlash), measured by the two-wire system (noise).
+    /// Simulate the paper's calibration experiment on a perturbed robot.
+    ///
+    /// A perturbed "true" robot, ~100 grid points on the horizontal plane,
+    /// each visited from several sides (backlash), measured by the two-wire
+    /// system (noise).
     Simulate(SimulateArgs),
-    /// Identify (a2, y0, z0, c0, k1, k2, f0), and backlash when the
-    /// approach directions are known, from a measurements CSV.
+    /// Identify the kinematic parameters from a measurements CSV.
+    ///
+    /// The paper's (a2, y0, z0, c0, k1, k2, f0), k3 when heights are
+    /// measured, and backlash per actuator when the approach directions are
+    /// known.
     Kinematics(KinematicsArgs),
 }
 

@@ -32,7 +32,7 @@ pub enum Command {
     Fk(FkArgs),
     /// Inverse kinematics: a tool-centre point to commands.
     Ik(IkArgs),
-    /// The workspace W = F(Omega): extents, footprint area, top and side views.
+    /// The workspace W = F(Omega): extents, footprint, top and side views.
     Workspace(WorkspaceArgs),
 }
 
