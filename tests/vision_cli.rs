@@ -240,3 +240,42 @@ fn eval_refuses_a_missing_folder_and_scores_the_committed_fixtures() {
     assert!(s["recall"].as_f64().unwrap() >= 0.6, "{s}");
     assert!(s["precision"].as_f64().unwrap() >= 0.75, "{s}");
 }
+
+#[test]
+fn calibrate_recovers_a_simulated_mount_and_writes_a_camera_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let out_cam = dir.path().join("cam.toml");
+    let out = serra(&[
+        "vision",
+        "calibrate",
+        "--simulate",
+        "--width",
+        "480",
+        "--out",
+        out_cam.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let cam = serra_vision::camera_model::CameraModel::from_file(&out_cam).expect("a camera file");
+    // The default perturbation is +6 mm on x3: recovered within 1.5 mm.
+    assert!(
+        (cam.mount.offset_mm[0] - 66.0).abs() < 1.5,
+        "{:?}",
+        cam.mount
+    );
+    let bad = dir.path().join("obs.csv");
+    std::fs::write(&bad, "1,2,3\n").unwrap();
+    let out = serra(&[
+        "vision",
+        "calibrate",
+        "--observations",
+        bad.to_str().unwrap(),
+        "--out",
+        out_cam.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("obs.csv line 1"));
+}
