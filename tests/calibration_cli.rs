@@ -125,6 +125,27 @@ fn simulate_then_calibrate_meets_the_goal_on_held_out_points() {
             "{p}: {got} vs true {want} (se {se})"
         );
     }
+    // A robot file for moves that always end lengthening carries the dead
+    // band as an offset: judged without directions on such visits.
+    let o = serra(&[
+        "calibrate",
+        "kinematics",
+        "--measurements",
+        s(&m),
+        "--out",
+        s(&out),
+        "--json",
+        "--holdout",
+        "0.25",
+        "--approach",
+        "lengthening",
+    ]);
+    let ra = json(&o);
+    let fm = ra["holdout"]["file_matching_approach_vs_truth"]["max_mm"]
+        .as_f64()
+        .unwrap();
+    assert!(fm <= 1.0, "approach-side robot file: held-out max {fm} mm");
+    assert!(ra["parameters"]["backlash1"].as_f64().unwrap() > 0.1);
     // The written file is a complete robot file.
     let back = json(&serra(&["robot", "--robot", s(&out), "--json"]));
     assert_eq!(back["a2"], r["parameters"]["a2"]);

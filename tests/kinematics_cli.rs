@@ -112,7 +112,9 @@ fn robot_file_round_trips_and_bad_files_are_named() {
     let o = serra(&["robot", "--robot", p.to_str().unwrap(), "--json"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(
-        stderr(&o).contains("bad.toml") && stderr(&o).contains("k2"),
+        stderr(&o).contains("bad.toml")
+            && stderr(&o).contains("k2")
+            && stderr(&o).contains("line "),
         "{}",
         stderr(&o)
     );

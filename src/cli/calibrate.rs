@@ -12,7 +12,8 @@ use serra_motion::calibration::simulate::{perturbed_truth, simulate, SimulateOpt
 use serra_motion::calibration::solver::errors;
 use serra_motion::calibration::two_wire::{parse_pair, DEFAULT_ANCHORS};
 use serra_motion::calibration::{
-    calibrate, BacklashMode, CalibModel, CalibrateOptions, FitOptions, Loss,
+    calibrate, robot_for_approach, Approach, BacklashMode, CalibModel, CalibrateOptions,
+    FitOptions, Loss,
 };
 use serra_motion::RobotModel;
 
@@ -126,6 +127,12 @@ pub struct KinematicsArgs {
     /// Backlash per actuator: auto (when dir columns show both sides), on, off.
     #[arg(long, default_value = "auto")]
     pub backlash: BacklashMode,
+    /// Approach side the written robot file is for: mean (middle of the
+    /// dead band), lengthening or shortening (a controller that always
+    /// ends its moves that way sees the backlash as an offset the file
+    /// carries in c0 and f0).
+    #[arg(long, default_value = "mean")]
+    pub approach: Approach,
     /// Use the raw wire lengths l1,l2 even when y,z are present.
     #[arg(long)]
     pub raw_wires: bool,
@@ -341,6 +348,7 @@ fn run_kinematics(a: KinematicsArgs) -> anyhow::Result<ExitCode> {
         holdout: a.holdout,
         folds: a.folds,
         seed: a.seed,
+        approach: a.approach,
     };
     let (report, model) = calibrate(&set, &start, &opts)
         .map_err(|e| input_error(format!("{}: {e}", a.measurements.display())))?;
@@ -365,7 +373,17 @@ fn run_kinematics(a: KinematicsArgs) -> anyhow::Result<ExitCode> {
             model.backlash[0], model.backlash[1], model.backlash[2]
         ));
     }
-    std::fs::write(&a.out, robot_file(&model.robot, &comments))
+    let written = robot_for_approach(&model, a.approach);
+    if a.approach != Approach::Mean {
+        comments.push(format!(
+            "for moves ending {:?}: half the dead band folded into c0 and f0",
+            a.approach
+        ));
+    }
+    written
+        .validate()
+        .map_err(|e| anyhow::anyhow!("the calibrated robot fails validation: {e}"))?;
+    std::fs::write(&a.out, robot_file(&written, &comments))
         .with_context(|| format!("writing {}", a.out.display()))?;
     if let Some(p) = &a.histogram {
         plot_histogram(&report, p)?;

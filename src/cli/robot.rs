@@ -39,9 +39,34 @@ pub fn load_robot(path: Option<&Path>) -> anyhow::Result<RobotModel> {
             RobotError::Read { path, source } => {
                 input_error(format!("cannot read robot file {path}: {source}"))
             }
+            RobotError::Parse { path, message } => {
+                // A value that parsed but is impossible: add the line it is on.
+                let line = message
+                    .strip_prefix("field ")
+                    .and_then(|rest| rest.split(':').next())
+                    .and_then(|field| field_line(p, field));
+                match line {
+                    Some(n) => input_error(format!("robot file {path}: line {n}: {message}")),
+                    None => input_error(format!("robot file {path}: {message}")),
+                }
+            }
             other => input_error(other.to_string()),
         }),
     }
+}
+
+/// The line (1-based) where a top-level field such as `k2` or
+/// `u_min[1]` is set in a TOML file, if it can be found.
+fn field_line(path: &Path, field: &str) -> Option<usize> {
+    let text = std::fs::read_to_string(path).ok()?;
+    let key = field.split(['[', '/', '.']).next()?.trim();
+    text.lines()
+        .position(|l| {
+            let l = l.trim_start();
+            l.strip_prefix(key)
+                .is_some_and(|rest| rest.trim_start().starts_with('='))
+        })
+        .map(|i| i + 1)
 }
 
 /// Look up `--tool NAME` on a loaded robot (`flange` when absent). An

@@ -13,5 +13,5 @@ pub mod two_wire;
 
 pub use measurements::{Measurement, MeasurementSet};
 pub use model::{CalibModel, Param};
-pub use report::{calibrate, BacklashMode, CalibrateOptions, Report};
+pub use report::{calibrate, robot_for_approach, Approach, BacklashMode, CalibrateOptions, Report};
 pub use solver::{CalibrationError, FitOptions, Loss};

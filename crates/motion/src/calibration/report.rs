@@ -39,6 +39,57 @@ impl std::str::FromStr for BacklashMode {
     }
 }
 
+/// Which approach side the written robot file is for. The dead band is
+/// not part of the robot model; a controller that always ends its moves
+/// on one side sees it as a constant offset of c0 and f0, which the file
+/// can carry.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Approach {
+    /// The middle of the dead band (no side assumed).
+    Mean,
+    /// Moves that end lengthening the actuators (dir = +1).
+    Lengthening,
+    /// Moves that end shortening them (dir = -1).
+    Shortening,
+}
+
+impl Approach {
+    /// The direction sign (0 for the mean).
+    pub fn sign(self) -> f64 {
+        match self {
+            Approach::Mean => 0.0,
+            Approach::Lengthening => 1.0,
+            Approach::Shortening => -1.0,
+        }
+    }
+}
+
+impl std::str::FromStr for Approach {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "mean" => Ok(Self::Mean),
+            "lengthening" | "+" | "+1" => Ok(Self::Lengthening),
+            "shortening" | "-" | "-1" => Ok(Self::Shortening),
+            o => Err(format!(
+                "unknown approach {o:?}: use mean, lengthening or shortening"
+            )),
+        }
+    }
+}
+
+/// The robot file for moves that end on one side: the identified
+/// geometry with half the dead band folded into c0 and f0
+/// (c = c0 + k1 u1 - s beta1 / 2).
+pub fn robot_for_approach(model: &CalibModel, approach: Approach) -> RobotModel {
+    let s = approach.sign();
+    let mut r = model.robot.clone();
+    r.c0 -= 0.5 * s * model.backlash[0];
+    r.f0 -= 0.5 * s * model.backlash[1];
+    r
+}
+
 /// Options of a calibration.
 #[derive(Debug, Clone)]
 pub struct CalibrateOptions {
@@ -52,6 +103,8 @@ pub struct CalibrateOptions {
     pub folds: Option<usize>,
     /// Seed of the held-out split and of the folds.
     pub seed: u64,
+    /// Approach side the written robot file is for.
+    pub approach: Approach,
 }
 
 impl Default for CalibrateOptions {
@@ -62,6 +115,7 @@ impl Default for CalibrateOptions {
             holdout: None,
             folds: None,
             seed: 1,
+            approach: Approach::Mean,
         }
     }
 }
@@ -109,6 +163,10 @@ pub struct Holdout {
     pub after_vs_truth: Option<ErrorStats>,
     /// Geometry only, against the true positions.
     pub after_geometry_only_vs_truth: Option<ErrorStats>,
+    /// The written robot file against the true positions, on the held-out
+    /// visits whose actuators 1 and 2 both ended on its approach side
+    /// (simulated data, `--approach lengthening|shortening`).
+    pub file_matching_approach_vs_truth: Option<ErrorStats>,
 }
 
 /// k-fold cross-validation: every grid point predicted by a fit that did
@@ -196,6 +254,8 @@ pub struct Report {
     pub truth: Option<[ErrorStats; 2]>,
     /// Whether y, z came from raw wire lengths.
     pub from_wires: bool,
+    /// The approach side the written robot file is for.
+    pub file_approach: Approach,
     /// Warnings (correlations, conditioning).
     pub warnings: Vec<String>,
     /// Per-measurement errors.
@@ -323,6 +383,28 @@ pub fn calibrate(
         } else {
             None
         },
+        file_matching_approach_vs_truth: match opts.approach {
+            Approach::Mean => None,
+            a => {
+                let matching: Vec<&Measurement> = test
+                    .iter()
+                    .filter(|r| r.dir[0] == a.sign() && r.dir[1] == a.sign())
+                    .copied()
+                    .collect();
+                // The file is used without directions, as a controller would.
+                let file = CalibModel::new(robot_for_approach(&model, a));
+                let v: Vec<f64> = matching
+                    .iter()
+                    .filter_map(|m| {
+                        let t = m.truth?;
+                        file.predict(m.u, [0.0; 3], tool, &[])
+                            .ok()
+                            .map(|(p, _)| (p[1] - t[0]).hypot(p[2] - t[1]))
+                    })
+                    .collect();
+                (!v.is_empty()).then(|| ErrorStats::of(&v))
+            }
+        },
     });
     let cross_validation = match opts.folds {
         Some(k) if k >= 2 => Some(cross_validate(rows, &gid, &distinct, start, opts, k)?),
@@ -388,6 +470,7 @@ pub fn calibrate(
         cross_validation,
         truth,
         from_wires: set.from_wires,
+        file_approach: opts.approach,
         warnings: f.warnings.clone(),
         residuals,
     };
@@ -499,6 +582,13 @@ impl Report {
                     s,
                     "  held out vs truth: rms {:.3} max {:.3} mm",
                     t.rms_mm, t.max_mm
+                );
+            }
+            if let Some(t) = &h.file_matching_approach_vs_truth {
+                let _ = writeln!(
+                    s,
+                    "  held out vs truth, robot file for {:?} approach, visits ending that way: rms {:.3} max {:.3} mm",
+                    self.file_approach, t.rms_mm, t.max_mm
                 );
             }
             if let Some(t) = &h.after_geometry_only_vs_truth {
@@ -820,5 +910,22 @@ mod tests {
             t_robust < 0.5 && t_robust < t_plain,
             "robust {t_robust} plain {t_plain}"
         );
+    }
+
+    #[test]
+    fn measured_heights_add_k3() {
+        let (mut set, mut truth) = sim(12, 0.0, 0.3, 6, 4);
+        truth.robot.k3 = 4.02;
+        for r in &mut set.rows {
+            let (p, _) = truth
+                .predict(r.u, r.dir, &ToolOffset::default(), &[])
+                .unwrap();
+            r.x = Some(p[0]);
+        }
+        let (report, model) =
+            calibrate(&set, &RobotModel::nominal(), &CalibrateOptions::default()).unwrap();
+        assert!(report.identified.contains(&"k3".to_string()));
+        assert!((model.robot.k3 - 4.02).abs() < 1e-9, "{}", model.robot.k3);
+        assert!(report.max_after_mm < 1e-6);
     }
 }
