@@ -25,13 +25,17 @@ pub mod config;
 pub mod engine;
 pub mod handle;
 pub mod homing;
+pub mod metrics;
 pub mod pacer;
+pub mod plot;
+pub mod shared;
 pub mod types;
 
 pub use config::{ControlConfig, FollowingErrorConfig, HomingConfig};
 pub use engine::{Controller, TraceSample};
 pub use handle::ControllerHandle;
 pub use pacer::Pacer;
+pub use shared::SharedLink;
 pub use types::{
     Action, ControllerStatus, Fault, JobOutcome, JobProgress, LinkHealth, PathKind, RequestError,
     State, Target, Waypoint,

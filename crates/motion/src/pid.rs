@@ -50,16 +50,22 @@ pub struct PidGains {
 }
 
 impl Default for PidGains {
-    /// Gains tuned on the simulated actuators (see docs/control.md).
+    /// Gains tuned on the simulated actuators (see docs/control.md): the
+    /// velocity feed-forward is the inverse of the motor's speed per duty
+    /// (7.47 rev/s at full duty: kv = 0.134), the acceleration
+    /// feed-forward its mechanical time constant (3 ms) times kv, the
+    /// friction feed-forward its Coulomb friction (0.03 N m = 0.02 duty);
+    /// kp, ki, kd from a sweep on the simulator (`cargo test -p
+    /// serra-motion controller::tests::tune -- --ignored`).
     fn default() -> Self {
         Self {
-            kp: 2.0,
-            ki: 4.0,
-            kd: 0.05,
+            kp: 8.0,
+            ki: 10.0,
+            kd: 0.02,
             d_filter_s: 0.01,
-            kv: 0.04,
-            ka: 0.0,
-            ks: 0.0,
+            kv: 0.134,
+            ka: 0.0004,
+            ks: 0.02,
             deadband: 0.0,
             out_min: -1.0,
             out_max: 1.0,

@@ -86,17 +86,20 @@ pub struct ControlConfig {
     pub max_missed_status: u32,
     /// How long a tool may take to confirm a change (s).
     pub tool_confirm_timeout_s: f64,
+    /// Real-time priority of the control thread (Linux SCHED_FIFO, 1..=99;
+    /// 0 = an ordinary thread). Needs CAP_SYS_NICE; if refused, the loop
+    /// runs as an ordinary thread and says so in the log.
+    pub rt_priority: u8,
 }
 
 impl Default for ControlConfig {
     fn default() -> Self {
+        // The same gains on the three screws (same motors); joint 3's tool
+        // weight and joint 1's guide friction are left to the integral.
         let g = PidGains::default();
-        // Joint 1 carries the pantograph (more guide friction); joint 3
-        // the tool head, whose weight the PID's integral absorbs.
-        let g1 = PidGains { ks: 0.05, ..g };
         Self {
             rate_hz: 250,
-            pid: [g1, g, g],
+            pid: [g, g, g],
             limits: MotionLimits::default(),
             cartesian: CartesianLimits::default(),
             following_error: FollowingErrorConfig::default(),
@@ -107,6 +110,7 @@ impl Default for ControlConfig {
             soft_limit_margin_rev: 0.4,
             max_missed_status: 25,
             tool_confirm_timeout_s: 0.5,
+            rt_priority: 0,
         }
     }
 }
@@ -212,26 +216,41 @@ impl ControlConfig {
             ("control.cartesian.v_max", c.v_max),
             ("control.cartesian.a_max", c.a_max),
             ("control.cartesian.j_max", c.j_max),
-            ("control.following_error.floor_rev", self.following_error.floor_rev),
+            (
+                "control.following_error.floor_rev",
+                self.following_error.floor_rev,
+            ),
             ("control.homing.seek_rev_s", self.homing.seek_rev_s),
             ("control.homing.latch_rev_s", self.homing.latch_rev_s),
             ("control.homing.accel_rev_s2", self.homing.accel_rev_s2),
             ("control.homing.timeout_s", self.homing.timeout_s),
             ("control.in_position_rev", self.in_position_rev),
             ("control.settle_timeout_s", self.settle_timeout_s),
-            ("control.tool_confirm_timeout_s", self.tool_confirm_timeout_s),
+            (
+                "control.tool_confirm_timeout_s",
+                self.tool_confirm_timeout_s,
+            ),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(bad(f.into(), format!("{v} must be a finite number > 0")));
             }
         }
         for (f, v) in [
-            ("control.following_error.per_speed_s", self.following_error.per_speed_s),
+            (
+                "control.following_error.per_speed_s",
+                self.following_error.per_speed_s,
+            ),
             ("control.soft_limit_margin_rev", self.soft_limit_margin_rev),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(bad(f.into(), format!("{v} must be a finite number >= 0")));
             }
+        }
+        if self.rt_priority > 99 {
+            return Err(bad(
+                "control.rt_priority".into(),
+                format!("{} is outside 0..=99", self.rt_priority),
+            ));
         }
         if self.in_position_cycles == 0 {
             return Err(bad(

@@ -114,6 +114,7 @@ pub struct Controller {
     fe_mm: f64,
     fe_check: bool,
     trace: Option<Vec<TraceSample>>,
+    last_sent: Option<HostCommand>,
     /// Wall-clock pacing statistics, filled by the loop thread.
     pub(crate) pacer_stats: Option<Pacer>,
 }
@@ -159,6 +160,7 @@ impl Controller {
             fe_mm: 0.0,
             fe_check: true,
             trace: None,
+            last_sent: None,
             pacer_stats: None,
         };
         // Read the board once (motors off) so that positions and the
@@ -281,6 +283,12 @@ impl Controller {
         self.status.as_ref()
     }
 
+    /// The command sent in the last cycle (None before the first, or
+    /// while the link is down).
+    pub fn last_sent(&self) -> Option<&HostCommand> {
+        self.last_sent.as_ref()
+    }
+
     /// The last job outcome.
     pub fn last_outcome(&self) -> Option<&JobOutcome> {
         self.last_outcome.as_ref()
@@ -292,7 +300,10 @@ impl Controller {
     }
 
     fn tcp(&self, u: [f64; 3]) -> Option<Position> {
-        self.model.fk_unchecked(u, &self.tool).ok().map(|p| p.position)
+        self.model
+            .fk_unchecked(u, &self.tool)
+            .ok()
+            .map(|p| p.position)
     }
 
     /// A snapshot for observers.
@@ -371,7 +382,9 @@ impl Controller {
             return Err(RequestError::Busy(j.id));
         }
         if waypoints.is_empty() {
-            return Err(RequestError::Invalid("a job needs at least one waypoint".into()));
+            return Err(RequestError::Invalid(
+                "a job needs at least one waypoint".into(),
+            ));
         }
         let mut resolved = Vec::with_capacity(waypoints.len());
         for (index, w) in waypoints.into_iter().enumerate() {
@@ -555,6 +568,7 @@ impl Controller {
             return false;
         }
         let cmd = self.host_command();
+        self.last_sent = Some(cmd);
         match self.link.cycle(&cmd) {
             Err(e) => {
                 self.link_up = false;

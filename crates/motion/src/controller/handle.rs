@@ -59,9 +59,13 @@ impl ControllerHandle {
         let estop = Arc::new(AtomicBool::new(false));
         let flag = estop.clone();
         let period = Duration::from_secs_f64(ctrl.period_s());
+        let rt_priority = ctrl.config().rt_priority;
         let thread = std::thread::Builder::new()
             .name("serra-control".into())
             .spawn(move || {
+                if rt_priority > 0 {
+                    set_realtime(rt_priority);
+                }
                 ctrl.pacer_stats = Some(Pacer::new(period));
                 loop {
                     loop {
@@ -255,4 +259,34 @@ impl Drop for ControllerHandle {
             let _ = t.join();
         }
     }
+}
+
+/// Ask for SCHED_FIFO at `priority` for the calling thread; log the result.
+#[cfg(target_os = "linux")]
+fn set_realtime(priority: u8) {
+    let param = libc::sched_param {
+        sched_priority: i32::from(priority),
+    };
+    // SAFETY: sched_setscheduler with pid 0 changes only the calling
+    // thread's policy; `param` is a valid, initialised struct that lives
+    // across the call.
+    let rc = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
+    if rc == 0 {
+        tracing::info!(priority, "control thread runs SCHED_FIFO");
+    } else {
+        tracing::warn!(
+            priority,
+            error = %std::io::Error::last_os_error(),
+            "cannot make the control thread real-time; it runs as an ordinary thread"
+        );
+    }
+}
+
+/// Real-time scheduling is only implemented on Linux.
+#[cfg(not(target_os = "linux"))]
+fn set_realtime(priority: u8) {
+    tracing::warn!(
+        priority,
+        "real-time scheduling is not supported on this platform"
+    );
 }

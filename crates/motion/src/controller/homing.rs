@@ -91,7 +91,9 @@ impl Homing {
                     );
                 }
                 if !home && self.v > 0.0 {
-                    return HomingStep::Done { raw_edge_u1: raw_u1 };
+                    return HomingStep::Done {
+                        raw_edge_u1: raw_u1,
+                    };
                 }
             }
         }
@@ -106,7 +108,11 @@ impl Homing {
             a = if dt > 0.0 { self.cfg.accel_rev_s2 } else { 0.0 };
         } else if self.v > target_v {
             self.v = (self.v - dv).max(target_v);
-            a = if dt > 0.0 { -self.cfg.accel_rev_s2 } else { 0.0 };
+            a = if dt > 0.0 {
+                -self.cfg.accel_rev_s2
+            } else {
+                0.0
+            };
         } else {
             a = 0.0;
         }

@@ -105,7 +105,9 @@ pub enum Fault {
         limit_rev: f64,
     },
     /// A measured position left the command box.
-    #[error("soft limit: u{axis} = {value:.3} rev is outside [{min}, {max}] by more than {margin} rev")]
+    #[error(
+        "soft limit: u{axis} = {value:.3} rev is outside [{min}, {max}] by more than {margin} rev"
+    )]
     SoftLimit {
         /// 1-based axis.
         axis: usize,
