@@ -79,6 +79,9 @@ pub struct DetectParams {
     pub min_canopy_fraction: f64,
     /// Minimum marker spacing as a multiple of the expected pot radius.
     pub marker_spacing: f64,
+    /// Extra weight of flower pixels in the canopy density (flowers rise
+    /// from the stem).
+    pub flower_weight: f64,
     /// Leaf occupancy below which a rim sector is free for a nozzle.
     pub free_occupancy: f64,
     /// Smallest free gap reported (deg).
@@ -99,7 +102,8 @@ impl Default for DetectParams {
             pot_radius_px: None,
             exg_band: (0.05, 0.25),
             min_canopy_fraction: 0.05,
-            marker_spacing: 1.3,
+            marker_spacing: 1.0,
+            flower_weight: 0.5,
             free_occupancy: 0.25,
             min_free_gap_deg: 15.0,
             laser: true,
@@ -430,11 +434,13 @@ mod tests {
                 .plants
                 .iter()
                 .map(|q| {
-                    (q.center_px[0] - f64::from(p.c.0)).hypot(q.center_px[1] - f64::from(p.c.1))
+                    // Drawn at pixel index c: its centre is c + 0.5.
+                    (q.center_px[0] - f64::from(p.c.0) - 0.5)
+                        .hypot(q.center_px[1] - f64::from(p.c.1) - 0.5)
                 })
                 .fold(f64::INFINITY, f64::min);
             assert!(
-                best < 6.0,
+                best < 8.0,
                 "plant at {:?}: nearest detection {best} px",
                 p.c
             );

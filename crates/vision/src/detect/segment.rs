@@ -48,7 +48,12 @@ pub fn split(m: &Masks, r: f64, p: &DetectParams) -> Result<Segmentation, Detect
     // Three box blurs approximate the Gaussian at a cost independent of
     // sigma: each pass of width b adds (b^2 - 1) / 12 to the variance.
     let b = (((4.0 * sigma * sigma + 1.0).sqrt().round() as i32) | 1).max(3);
-    let mut density = f;
+    // Flowers rise from the stem: they weigh extra in the density.
+    let mut fl = Mat::default();
+    m.flower
+        .convert_to(&mut fl, CV_32F, p.flower_weight / 255.0, 0.0)?;
+    let mut density = Mat::default();
+    core::add(&f, &fl, &mut density, &core::no_array(), -1)?;
     for _ in 0..3 {
         let mut next = Mat::default();
         imgproc::blur(
