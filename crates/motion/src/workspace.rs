@@ -203,7 +203,8 @@ pub fn sample(
         iso_u1,
         iso_u2,
         points,
-        x_range: [x_a.min(x_b), x_a.max(x_b)],
+        // `+ 0.0` turns -0.0 (x = -d3 at d3 = 0) into 0.0 for the reports.
+        x_range: [x_a.min(x_b) + 0.0, x_a.max(x_b) + 0.0],
         y_range,
         z_range,
         d1_range,

@@ -202,6 +202,26 @@ pub struct Residual {
     pub dz_mm: f64,
 }
 
+/// One grid point's visits: the paper evaluated the error variability by
+/// averaging over the visits of each target point.
+#[derive(Debug, Clone, Serialize)]
+pub struct PointSummary {
+    /// Grid-point id.
+    pub point: i64,
+    /// Visits measured.
+    pub visits: usize,
+    /// Held out of the fit.
+    pub heldout: bool,
+    /// Mean error vector before, (y, z) mm: the systematic part.
+    pub mean_before_yz_mm: [f64; 2],
+    /// Largest error distance before (mm).
+    pub max_before_mm: f64,
+    /// Mean error vector after, (y, z) mm.
+    pub mean_after_yz_mm: [f64; 2],
+    /// Largest error distance after (mm).
+    pub max_after_mm: f64,
+}
+
 /// The report of `serra calibrate kinematics`.
 #[derive(Debug, Clone, Serialize)]
 pub struct Report {
@@ -260,6 +280,8 @@ pub struct Report {
     pub warnings: Vec<String>,
     /// Per-measurement errors.
     pub residuals: Vec<Residual>,
+    /// Per grid point (when the CSV has a `point` column).
+    pub points: Vec<PointSummary>,
 }
 
 fn both_sides(rows: &[&Measurement], k: usize) -> bool {
@@ -435,6 +457,7 @@ pub fn calibrate(
             }
         })
         .collect();
+    let points = point_summaries(rows, &start_model, &model, &held, tool);
     let names = |m: &CalibModel| -> BTreeMap<String, f64> {
         params
             .iter()
@@ -473,8 +496,53 @@ pub fn calibrate(
         file_approach: opts.approach,
         warnings: f.warnings.clone(),
         residuals,
+        points,
     };
     Ok((report, model))
+}
+
+fn point_summaries(
+    rows: &[Measurement],
+    before: &CalibModel,
+    after: &CalibModel,
+    held: &BTreeSet<i64>,
+    tool: &crate::robot::ToolOffset,
+) -> Vec<PointSummary> {
+    let mut by_point: BTreeMap<i64, Vec<&Measurement>> = BTreeMap::new();
+    for r in rows {
+        if let Some(p) = r.point {
+            by_point.entry(p).or_default().push(r);
+        }
+    }
+    let stats = |m: &CalibModel, visits: &[&Measurement]| {
+        let mut mean = [0.0; 2];
+        let mut max: f64 = 0.0;
+        for v in visits {
+            if let Ok((p, _)) = m.predict(v.u, v.dir, tool, &[]) {
+                let (dy, dz) = (p[1] - v.y, p[2] - v.z);
+                mean[0] += dy / visits.len() as f64;
+                mean[1] += dz / visits.len() as f64;
+                max = max.max(dy.hypot(dz));
+            }
+        }
+        (mean, max)
+    };
+    by_point
+        .into_iter()
+        .map(|(point, visits)| {
+            let (mb, xb) = stats(before, &visits);
+            let (ma, xa) = stats(after, &visits);
+            PointSummary {
+                point,
+                visits: visits.len(),
+                heldout: held.contains(&point),
+                mean_before_yz_mm: mb,
+                max_before_mm: xb,
+                mean_after_yz_mm: ma,
+                max_after_mm: xa,
+            }
+        })
+        .collect()
 }
 
 fn cross_validate(
