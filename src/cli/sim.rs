@@ -21,15 +21,15 @@ use super::input_error;
 #[derive(clap::Args)]
 pub struct Args {
     /// Address to listen on (HOST:PORT; port 0 picks a free one).
-    #[arg(long)]
-    listen: String,
+    #[arg(long, required_unless_present = "plot_axes")]
+    listen: Option<String>,
     /// Scenario file (JSON); default: the built-in scenario
     /// (fixtures/scenarios/default.json).
     #[arg(long)]
     scenario: Option<PathBuf>,
     /// Truth file: what the tools physically applied to each plant.
-    #[arg(long)]
-    truth: PathBuf,
+    #[arg(long, required_unless_present = "plot_axes")]
+    truth: Option<PathBuf>,
     /// Robot file (TOML); default: the nominal robot.
     #[arg(long)]
     robot: Option<PathBuf>,
@@ -69,6 +69,10 @@ pub struct Args {
     /// Physics rate (Hz).
     #[arg(long, default_value_t = 1000)]
     physics_hz: u32,
+    /// Instead of serving: plot the open-loop response of the three
+    /// simulated axes (stroke, speed, current) into this PNG and exit.
+    #[arg(long, value_name = "PNG")]
+    plot_axes: Option<PathBuf>,
 }
 
 fn axis(flag: &str, a: Option<usize>) -> anyhow::Result<Option<usize>> {
@@ -107,7 +111,17 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     let mut cfg = SimConfig::new(robot, scenario);
     cfg.seed = a.seed;
     cfg.physics_hz = a.physics_hz;
-    cfg.truth_path = Some(a.truth.clone());
+    if let Some(png) = &a.plot_axes {
+        cfg.validate()
+            .map_err(|e| input_error(format!("simulator configuration: {e}")))?;
+        serra_motion::sim::plot::plot_axes(&cfg, png).map_err(input_error)?;
+        println!("wrote {}", png.display());
+        return Ok(ExitCode::SUCCESS);
+    }
+    let (Some(listen), Some(truth)) = (a.listen.clone(), a.truth.clone()) else {
+        return Err(input_error("--listen and --truth are required"));
+    };
+    cfg.truth_path = Some(truth.clone());
     cfg.first_pallet_in_place = !a.first_pallet_upstream;
     cfg.faults.stuck_sensor = axis("stuck-sensor", a.stuck_sensor)?;
     cfg.faults.stall_axis = axis("stall-axis", a.stall_axis)?;
@@ -140,19 +154,19 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     cfg.validate()
         .map_err(|e| input_error(format!("simulator configuration: {e}")))?;
     // The truth file: a bad existing one is bad input (nothing is overwritten).
-    if a.truth.exists() {
-        serra_motion::sim::Truth::load(&a.truth).map_err(|e| input_error(e.to_string()))?;
+    if truth.exists() {
+        serra_motion::sim::Truth::load(&truth).map_err(|e| input_error(e.to_string()))?;
     }
     let board = SimBoard::new(cfg).map_err(input_error)?;
-    let listener = TcpListener::bind(&a.listen)
-        .map_err(|e| input_error(format!("--listen {}: cannot bind: {e}", a.listen)))?;
+    let listener = TcpListener::bind(&listen)
+        .map_err(|e| input_error(format!("--listen {listen}: cannot bind: {e}")))?;
     let addr = listener.local_addr().context("local address")?;
     let mut server = SimServer::new(board, listener, faults, a.seed).map_err(input_error)?;
     println!("listening on {addr}");
     std::io::stdout().flush().ok();
     tracing::info!(
         "serra sim on {addr}, truth {}, watchdog {:.0} ms",
-        a.truth.display(),
+        truth.display(),
         server.board().watchdog_s() * 1000.0
     );
     let stop = AtomicBool::new(false);

@@ -17,6 +17,7 @@ pub mod actuator;
 pub mod board;
 pub mod cell;
 pub mod faults;
+pub mod plot;
 pub mod sensors;
 pub mod server;
 pub mod truth;
