@@ -224,8 +224,15 @@ pub struct Conditions {
     pub jpeg_quality: Option<u8>,
     /// Per-channel gains (R, G, B): a colour cast.
     pub colour_cast: [f64; 3],
-    /// Background kind (`wood_pallet`, `plastic_tray`, `belt`...).
+    /// Background kind (`wood_pallet`, `plastic_tray`, `bench_mesh`, `cloth`).
     pub background: String,
+    /// Darkness of the shadows of the greenhouse structure, bars across
+    /// the image (0 = none).
+    #[serde(default)]
+    pub structure_shadow: f64,
+    /// Direction of those bars in the image (deg from +u).
+    #[serde(default)]
+    pub structure_shadow_deg: f64,
 }
 
 impl GroundTruth {

@@ -97,6 +97,8 @@ pub fn nominal_conditions() -> Conditions {
         jpeg_quality: None,
         colour_cast: [1.0, 1.0, 1.0],
         background: "plastic_tray".into(),
+        structure_shadow: 0.0,
+        structure_shadow_deg: 0.0,
     }
 }
 
@@ -135,6 +137,12 @@ pub fn sample_conditions(rng: &mut impl Rng) -> Conditions {
         background: Background::ALL[rng.gen_range(0..Background::ALL.len())]
             .1
             .to_string(),
+        structure_shadow: if rng.gen_bool(0.3) {
+            rng.gen_range(0.15..0.45)
+        } else {
+            0.0
+        },
+        structure_shadow_deg: rng.gen_range(0.0..180.0),
     }
 }
 
@@ -309,7 +317,10 @@ fn plant_truth(scene: &Scene, view: &CameraView, labels: &[u32]) -> Vec<PlantTru
                 if model.in_image(px) {
                     n_in += 1;
                     let l = labels[(px[1] as usize).min(h - 1) * w + (px[0] as usize).min(w - 1)];
-                    if matches!(Label::of(l), Label::Leaf | Label::Flower | Label::Stalk) {
+                    if matches!(
+                        Label::of(l),
+                        Label::Leaf | Label::Flower | Label::Stalk | Label::Tag
+                    ) {
                         n_occ += 1;
                     }
                 }
@@ -495,7 +506,7 @@ mod tests {
                     }
                     let l = label_at(px);
                     match Label::of(l) {
-                        Label::Leaf | Label::Flower | Label::Stalk => {}
+                        Label::Leaf | Label::Flower | Label::Stalk | Label::Tag => {}
                         _ => {
                             seen += 1;
                             if Label::of(l) == Label::Rim && Label::owner(l) == Some(i) {
@@ -515,6 +526,9 @@ mod tests {
                 if p.empty {
                     // The centre of an empty pot shows its soil: dark brown.
                     let l = label_at(p.pot_centre_px);
+                    if Label::of(l) == Label::Tag {
+                        continue;
+                    }
                     assert_eq!(Label::of(l), Label::Soil, "{}", p.id);
                     assert_eq!(Label::owner(l), Some(i));
                     let c = out

@@ -7,7 +7,7 @@ use nalgebra::Vector3;
 
 use super::noise::{fbm, hash2, value_noise};
 use super::raster::fill_rings;
-use super::scene::{horizontal, up, Leaf, Petal, Scene, Stalk};
+use super::scene::{horizontal, up, Leaf, Petal, Scene, Stalk, Tag};
 use crate::camera_model::CameraView;
 use serra_motion::scenario::PotColour;
 
@@ -38,6 +38,8 @@ pub enum Label {
     Flower = 8,
     /// A flower stalk.
     Stalk = 9,
+    /// A plant label.
+    Tag = 10,
 }
 
 impl Label {
@@ -53,6 +55,7 @@ impl Label {
             7 => Label::Leaf,
             8 => Label::Flower,
             9 => Label::Stalk,
+            10 => Label::Tag,
             _ => Label::None,
         }
     }
@@ -241,6 +244,7 @@ impl<'a> Canvas<'a> {
             Stalk(usize),
             Leaf(usize),
             Pot(usize),
+            Tag(usize),
         }
         let mut items: Vec<(f64, Item)> = Vec::new();
         items.extend(
@@ -271,6 +275,13 @@ impl<'a> Canvas<'a> {
                 .enumerate()
                 .map(|(i, p)| (p.rim_centre.x, Item::Pot(i))),
         );
+        items.extend(
+            scene
+                .tags
+                .iter()
+                .enumerate()
+                .map(|(i, t)| (t.b.x, Item::Tag(i))),
+        );
         items.sort_by(|a, b| b.0.total_cmp(&a.0));
         for (_, item) in items {
             match item {
@@ -278,6 +289,7 @@ impl<'a> Canvas<'a> {
                 Item::Stalk(i) => self.stalk(&scene.stalks[i]),
                 Item::Leaf(i) => self.leaf(&scene.leaves[i]),
                 Item::Pot(i) => self.pot(scene, i),
+                Item::Tag(i) => self.tag(&scene.tags[i]),
             }
         }
         self.bench(scene);
@@ -337,6 +349,31 @@ impl<'a> Canvas<'a> {
         }
     }
 
+    fn tag(&mut self, t: &Tag) {
+        let side = t.across * (t.width * 0.5);
+        let quad = [t.a - side, t.a + side, t.b + side, t.b - side];
+        let Some(ring) = self.project_ring(&quad) else {
+            return;
+        };
+        let (w, h) = (self.w, self.h);
+        let n = (t.b - t.a).cross(&t.across).normalize();
+        let n = if n.dot(&(self.origin - t.b)) < 0.0 {
+            -n
+        } else {
+            n
+        };
+        let f = 0.55 + 0.45 * n.dot(&self.sun).max(0.0) as f32;
+        let mut hits = Vec::new();
+        fill_rings(&[&ring], w, h, |x, y| hits.push((x, y)));
+        for (x, y) in hits {
+            let k = y * w + x;
+            if self.label[k] == 0 {
+                self.col[k] = scale3([0.88, 0.89, 0.86], f);
+                self.label[k] = Label::Tag.pack(Some(t.owner));
+            }
+        }
+    }
+
     fn leaf(&mut self, leaf: &Leaf) {
         let Some(ring) = self.project_ring(&leaf.outline(44)) else {
             return;
@@ -345,6 +382,10 @@ impl<'a> Canvas<'a> {
         let mut hits = Vec::new();
         fill_rings(&[&ring], w, h, |x, y| hits.push((x, y)));
         let seed = leaf.seed;
+        // Per leaf: the plane offset, the side facing the camera, the diffuse term.
+        let num = (leaf.centre - self.origin).dot(&leaf.n);
+        let n = if num > 0.0 { -leaf.n } else { leaf.n };
+        let diffuse = 0.40 + 0.60 * n.dot(&self.sun).max(0.0) as f32;
         for (x, y) in hits {
             let k = y * w + x;
             if self.label[k] != 0 {
@@ -352,11 +393,7 @@ impl<'a> Canvas<'a> {
             }
             let d = self.rays.dir(x, y);
             let den = leaf.n.dot(&d);
-            let t = if den.abs() > 1e-9 {
-                (leaf.centre - self.origin).dot(&leaf.n) / den
-            } else {
-                0.0
-            };
+            let t = if den.abs() > 1e-9 { num / den } else { 0.0 };
             let (u, v) = leaf.local(&(self.origin + d * t));
             let rho = u.hypot(v);
             let th = v.atan2(u);
@@ -366,8 +403,8 @@ impl<'a> Canvas<'a> {
             let band = smooth(0.36, 0.48, qq) * (1.0 - smooth(0.70, 0.82, qq));
             let brk = smooth(
                 0.30,
-                0.62,
-                fbm((u * 2.6) as f32, (v * 2.6) as f32, seed, 2) as f64,
+                0.70,
+                value_noise((u * 2.6) as f32, (v * 2.6) as f32, seed) as f64,
             );
             let fleck = (hash2((u * 14.0) as i32, (v * 14.0) as i32, seed ^ 77) > 0.93) as u8
                 as f64
@@ -378,9 +415,8 @@ impl<'a> Canvas<'a> {
             if q < 0.3 {
                 c = scale3(c, 0.88);
             }
-            // Veins radiate from the sinus.
-            let tb = v.atan2(u + 0.55);
-            let vein = (7.0 * tb).sin().abs() < 0.05 + 0.04 * (1.0 - q);
+            // Veins radiate from the leaf's centre towards the margin.
+            let vein = (7.0 * th).sin().abs() < 0.05 + 0.04 * (1.0 - q);
             if vein {
                 c = mix3(c, scale3(leaf.green, 0.8), 0.6);
             }
@@ -388,9 +424,9 @@ impl<'a> Canvas<'a> {
                 c = scale3(c, 0.82);
             }
             let tex = 0.9 + 0.2 * value_noise((u * 9.0) as f32, (v * 9.0) as f32, seed ^ 5);
-            let n = if den > 0.0 { -leaf.n } else { leaf.n };
-            let (f, s) = self.light(&n, &d, 0.40, 0.22, 24);
-            self.col[k] = add_spec(scale3(c, f * tex * leaf.ao), s * leaf.ao);
+            let hv = (self.sun - d).normalize();
+            let s = 0.22 * n.dot(&hv).max(0.0).powi(24) as f32;
+            self.col[k] = add_spec(scale3(c, diffuse * tex * leaf.ao), s * leaf.ao);
             self.label[k] = Label::Leaf.pack(Some(leaf.owner));
         }
     }
@@ -450,6 +486,21 @@ impl<'a> Canvas<'a> {
                 let grain =
                     0.65 + 0.7 * fbm((p.y / 2.5) as f32, (p.z / 2.5) as f32, pot.seed ^ 3, 3);
                 let mut c = scale3([0.26, 0.17, 0.11], grain);
+                if pot.moss > 0.0 {
+                    let m = fbm((p.y / 9.0) as f32, (p.z / 9.0) as f32, pot.seed ^ 9, 2);
+                    if m > 1.0 - 0.5 * pot.moss {
+                        c = scale3([0.16, 0.30, 0.09], grain);
+                    }
+                }
+                if pot.prills
+                    && hash2(
+                        (p.y / 2.6).floor() as i32,
+                        (p.z / 2.6).floor() as i32,
+                        pot.seed ^ 21,
+                    ) > 0.985
+                {
+                    c = [0.50, 0.62, 0.86];
+                }
                 let perlite = hash2(
                     (p.y / 1.7).floor() as i32,
                     (p.z / 1.7).floor() as i32,
@@ -494,13 +545,17 @@ impl<'a> Canvas<'a> {
         if self.shadow_strength <= 0.0 || self.sun.x <= 0.05 {
             return;
         }
-        let (w, h) = (self.w, self.h);
+        // At half resolution: the shadows are soft anyway.
+        let (w, h) = (self.w.div_ceil(2), self.h.div_ceil(2));
         let sun = self.sun;
         let bx = scene.bench_x;
         let drop = |p: &V3| p - sun * ((p.x - bx) / sun.x);
         let mut mask = vec![0u8; w * h];
         let mut stamp = |ring3: Vec<V3>, view: &CameraView| {
-            let ring: Option<Vec<[f64; 2]>> = ring3.iter().map(|p| view.project_vec(p)).collect();
+            let ring: Option<Vec<[f64; 2]>> = ring3
+                .iter()
+                .map(|p| view.project_vec(p).map(|q| [q[0] * 0.5, q[1] * 0.5]))
+                .collect();
             if let Some(ring) = ring {
                 fill_rings(&[&ring], w, h, |x, y| mask[y * w + x] = 1);
             }
@@ -525,8 +580,13 @@ impl<'a> Canvas<'a> {
             );
         }
         let soft: Vec<f32> = mask.iter().map(|&m| m as f32).collect();
-        let r = (w / 200).max(2);
-        self.shadow = box_blur(&box_blur(&soft, w, h, r), w, h, r);
+        let r = (w / 100).max(1);
+        let half = box_blur(&box_blur(&soft, w, h, r), w, h, r);
+        for y in 0..self.h {
+            for x in 0..self.w {
+                self.shadow[y * self.w + x] = half[(y / 2) * w + x / 2];
+            }
+        }
     }
 
     fn bench(&mut self, scene: &Scene) {

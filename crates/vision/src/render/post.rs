@@ -23,6 +23,14 @@ pub fn apply_light(col: &mut [[f32; 3]], w: usize, h: usize, c: &Conditions) {
         c.colour_cast[2] as f32,
     ];
     let light = c.light as f32;
+    // Soft bars of shade from the greenhouse structure (gutters, trusses).
+    let bar = c.structure_shadow.clamp(0.0, 1.0) as f32;
+    let (ba, bb) = {
+        let a = (c.structure_shadow_deg as f32).to_radians();
+        (-a.sin(), a.cos())
+    };
+    let period = 0.55 * w as f32;
+    let phase = (c.structure_shadow_deg as f32 * 7.31).fract() * period;
     for y in 0..h {
         for x in 0..w {
             let dx = x as f32 + 0.5 - cx;
@@ -30,7 +38,14 @@ pub fn apply_light(col: &mut [[f32; 3]], w: usize, h: usize, c: &Conditions) {
             let r2 = (dx * dx + dy * dy) / (diag * diag);
             let grad = 1.0 + g * (dx * ga + dy * gb) / diag;
             let vig = 1.0 - v * r2 * (1.0 + 0.5 * r2) / 1.5;
-            let gain = light * grad * vig;
+            let mut gain = light * grad * vig;
+            if bar > 0.0 {
+                let s = ((dx * ba + dy * bb + phase) / period).rem_euclid(1.0);
+                let d = (s - 0.5).abs() * period; // px from the bar's centre line
+                let half = 0.05 * period;
+                let t = ((d - half) / (0.4 * half)).clamp(0.0, 1.0);
+                gain *= 1.0 - bar * (1.0 - t * t * (3.0 - 2.0 * t));
+            }
             let p = &mut col[y * w + x];
             for ch in 0..3 {
                 p[ch] *= gain * cast[ch];

@@ -70,6 +70,10 @@ pub struct PotGeom {
     pub plant: Option<Plant>,
     /// Pot height (mm).
     pub height: f64,
+    /// Moss or algae on the soil (0 none .. 1 much).
+    pub moss: f32,
+    /// Whether fertiliser prills lie on the soil.
+    pub prills: bool,
 }
 
 impl PotGeom {
@@ -222,6 +226,21 @@ pub struct Stalk {
     pub width: f64,
 }
 
+/// A white plastic plant label stuck in the soil: a thin upright plate.
+#[derive(Debug, Clone)]
+pub struct Tag {
+    /// Index of the pot it belongs to.
+    pub owner: usize,
+    /// Bottom centre (in the soil).
+    pub a: V3,
+    /// Top centre.
+    pub b: V3,
+    /// Width (mm).
+    pub width: f64,
+    /// Horizontal direction across the plate.
+    pub across: V3,
+}
+
 /// Everything in view.
 #[derive(Debug, Clone)]
 pub struct Scene {
@@ -239,6 +258,8 @@ pub struct Scene {
     pub petals: Vec<Petal>,
     /// The stalks.
     pub stalks: Vec<Stalk>,
+    /// Plant labels.
+    pub tags: Vec<Tag>,
     /// Wall facets per pot (quads: 4 corners, outward normal).
     pub walls: Vec<Vec<([V3; 4], V3)>>,
 }
@@ -264,6 +285,14 @@ fn flower_rgb(c: FlowerColour, rng: &mut ChaCha8Rng) -> ([f32; 3], [f32; 3]) {
         FlowerColour::Red => ([j(0.82), j(0.07), j(0.14)], [j(0.50), j(0.03), j(0.10)]),
         FlowerColour::White => ([j(0.96), j(0.95), j(0.93)], [j(0.78), j(0.25), j(0.50)]),
     }
+}
+
+fn mix(a: [f32; 3], b: [f32; 3], t: f32) -> [f32; 3] {
+    [
+        a[0] + (b[0] - a[0]) * t,
+        a[1] + (b[1] - a[1]) * t,
+        a[2] + (b[2] - a[2]) * t,
+    ]
 }
 
 /// Build a plant's leaves, petals and stalks.
@@ -349,6 +378,14 @@ fn grow(
             ao: 1.0,
         });
     }
+    // Now and then an old leaf turns yellow.
+    if rng.gen_bool(0.15) && leaves.len() > first {
+        let k = first + rng.gen_range(0..leaves.len() - first);
+        let t = rng.gen_range(0.5f32..0.9);
+        let l = &mut leaves[k];
+        l.green = mix(l.green, [0.50, 0.44, 0.12], t);
+        l.marbling *= 0.3;
+    }
     // Normalise: the farthest leaf point reaches rc, the highest hc.
     let mut max_r: f64 = 0.0;
     let mut max_h: f64 = f64::NEG_INFINITY;
@@ -409,6 +446,39 @@ fn grow(
             width: 2.5,
         });
     }
+    // Closed buds (not counted as flowers): small, dark, nodding.
+    let buds = if plant.flowers > 0 {
+        rng.gen_range(0..4)
+    } else {
+        rng.gen_range(0..2)
+    };
+    for _ in 0..buds {
+        let r = rc * rng.gen_range(0.0f64..0.5);
+        let az = rng.gen_range(0.0..std::f64::consts::TAU);
+        let centre = stem + horizontal(az) * r + up() * (hc + rng.gen_range(-5.0..25.0));
+        let out = horizontal(rng.gen_range(0.0..std::f64::consts::TAU));
+        let tilt = rng.gen_range(20f64..60.0).to_radians();
+        let e1 = (out * tilt.cos() + up() * tilt.sin()).normalize();
+        let e2 = up().cross(&out).normalize();
+        let len = rng.gen_range(5.0..8.0);
+        petals.push(Petal {
+            owner,
+            centre,
+            e1,
+            e2,
+            n: e1.cross(&e2).normalize(),
+            half_len: len,
+            half_wid: len * 0.42,
+            colour: mix(petal_rgb, [0.25, 0.30, 0.12], 0.45),
+            eye: mix(eye_rgb, [0.25, 0.30, 0.12], 0.5),
+        });
+        stalks.push(Stalk {
+            owner,
+            a: stem + horizontal(az) * (r * 0.5) + up() * (hc * 0.45),
+            b: centre,
+            width: 2.0,
+        });
+    }
 }
 
 impl Scene {
@@ -420,6 +490,7 @@ impl Scene {
         let mut leaves = Vec::new();
         let mut petals = Vec::new();
         let mut stalks = Vec::new();
+        let mut tags = Vec::new();
         let mut walls = Vec::new();
         for &(index, y) in pallets {
             let Some(pal) = scenario.pallets.get(index) else {
@@ -454,7 +525,28 @@ impl Scene {
                     seed: rng.gen(),
                     plant: pot.plant.clone(),
                     height: pot.height_mm,
+                    moss: if rng.gen_bool(0.2) {
+                        rng.gen_range(0.2..1.0)
+                    } else {
+                        0.0
+                    },
+                    prills: rng.gen_bool(0.15),
                 };
+                if rng.gen_bool(0.3) {
+                    let az = rng.gen_range(0.0..std::f64::consts::TAU);
+                    let out = horizontal(az);
+                    let foot = g.rim_centre + out * (g.inner_r() * 0.6);
+                    let foot = V3::new(g.soil_x, foot.y, foot.z);
+                    let lean = rng.gen_range(0.05..0.35);
+                    let len = rng.gen_range(60.0..110.0);
+                    tags.push(Tag {
+                        owner: pots.len(),
+                        a: foot,
+                        b: foot + (up() + out * lean).normalize() * len,
+                        width: rng.gen_range(14.0..20.0),
+                        across: up().cross(&out).normalize(),
+                    });
+                }
                 let owner = pots.len();
                 walls.push(wall_facets(&g, 64));
                 if let Some(plant) = &pot.plant {
@@ -471,6 +563,7 @@ impl Scene {
             leaves,
             petals,
             stalks,
+            tags,
             walls,
         }
     }
