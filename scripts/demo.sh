@@ -4,4 +4,4 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/bootstrap.sh
 cargo build --release --locked --bin serra
-exec target/release/serra kinematics workspace --plot out/workspace.png
+exec target/release/serra demo --out out/demo "$@"

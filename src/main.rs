@@ -50,6 +50,8 @@ enum Command {
     Vision(cli::vision::Command),
     /// Plan per-plant spray or fertiliser visits from a plant map.
     Plan(cli::plan::Args),
+    /// The main job on the simulated cell: survey, map, plan, treat, check the truth.
+    Demo(cli::demo::Args),
 }
 
 fn main() -> ExitCode {
@@ -66,6 +68,7 @@ fn main() -> ExitCode {
         Command::Map(a) => cli::map::run(a),
         Command::Vision(c) => cli::vision::run(c),
         Command::Plan(a) => cli::plan::run(a),
+        Command::Demo(a) => cli::demo::run(a),
     };
     match result {
         Ok(code) => code,

@@ -6,6 +6,7 @@
 //! wrong; the message names it).
 
 pub mod calibrate;
+pub mod demo;
 pub mod detect;
 pub mod fixtures;
 pub mod kinematics;
@@ -31,7 +32,6 @@ impl fmt::Display for InputError {
 impl std::error::Error for InputError {}
 
 /// Wrap a message as bad input (exit code 2).
-#[allow(dead_code)] // used by the subcommands as they land
 pub fn input_error(msg: impl Into<String>) -> anyhow::Error {
     anyhow::Error::new(InputError(msg.into()))
 }

@@ -1,0 +1,58 @@
+//! The main job end to end through the real binary: `serra demo` on the
+//! in-process simulated cell surveys, maps, plans, treats and reads the
+//! simulator's truth file back. What the truth says must agree with what
+//! the controller reported: every completed visit treated its plant exactly
+//! once, nothing treated twice, nothing sprayed off target.
+
+use std::process::Command;
+
+#[test]
+fn demo_treats_each_planned_plant_exactly_once() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let out = Command::new(env!("CARGO_BIN_EXE_serra"))
+        .args(["demo", "--json", "--out"])
+        .arg(dir.path())
+        .output()
+        .expect("serra demo runs");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    // 0: everything found and treated; 1: the job ran but the map or the
+    // treatment fell short of the scenario. Anything else is a failure.
+    assert!(
+        matches!(out.status.code(), Some(0) | Some(1)),
+        "serra demo exited {:?}: {stderr}",
+        out.status.code()
+    );
+    let report: serde_json::Value =
+        serde_json::from_slice(&out.stdout).expect("the report is JSON");
+    for f in ["plant_map.json", "plan.json", "report.json", "truth.json"] {
+        assert!(dir.path().join(f).exists(), "{f} missing");
+    }
+    assert!(report["survey"]["frames"].as_u64().unwrap_or(0) >= 2);
+    let mapped = report["map"]["plants_mapped"].as_u64().unwrap();
+    let visits = report["plan"]["visits"].as_u64().unwrap();
+    let skipped = report["plan"]["skipped"].as_array().unwrap().len() as u64;
+    assert_eq!(visits + skipped, mapped, "every mapped plant visited or skipped");
+    let done = report["treatment"]["visits_done"].as_u64().unwrap();
+    assert_eq!(done, visits, "every planned visit completed: {stderr}");
+    let truth = &report["truth"];
+    assert_eq!(truth["plants_treated_more_than_once"], 0);
+    assert_eq!(truth["plants_treated_once"].as_u64(), Some(done));
+    assert_eq!(truth["spray_ms_off_target"].as_f64(), Some(0.0));
+    assert!(report["treatment"]["max_following_error_mm"].as_f64().unwrap() < 3.0);
+}
+
+#[test]
+fn demo_rejects_a_bad_scenario_with_exit_2() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let bad = dir.path().join("bad.json");
+    std::fs::write(&bad, "{\"bench_x\": 1").unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_serra"))
+        .args(["demo", "--scenario"])
+        .arg(&bad)
+        .arg("--out")
+        .arg(dir.path())
+        .output()
+        .expect("serra demo runs");
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("bad.json"));
+}
