@@ -31,14 +31,23 @@ fn demo_treats_each_planned_plant_exactly_once() {
     let mapped = report["map"]["plants_mapped"].as_u64().unwrap();
     let visits = report["plan"]["visits"].as_u64().unwrap();
     let skipped = report["plan"]["skipped"].as_array().unwrap().len() as u64;
-    assert_eq!(visits + skipped, mapped, "every mapped plant visited or skipped");
+    assert_eq!(
+        visits + skipped,
+        mapped,
+        "every mapped plant visited or skipped"
+    );
     let done = report["treatment"]["visits_done"].as_u64().unwrap();
     assert_eq!(done, visits, "every planned visit completed: {stderr}");
     let truth = &report["truth"];
     assert_eq!(truth["plants_treated_more_than_once"], 0);
     assert_eq!(truth["plants_treated_once"].as_u64(), Some(done));
     assert_eq!(truth["spray_ms_off_target"].as_f64(), Some(0.0));
-    assert!(report["treatment"]["max_following_error_mm"].as_f64().unwrap() < 3.0);
+    assert!(
+        report["treatment"]["max_following_error_mm"]
+            .as_f64()
+            .unwrap()
+            < 3.0
+    );
 }
 
 #[test]

@@ -113,7 +113,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         link::connect_with(&args.link, opts)
             .with_context(|| format!("opening the link {}", args.link))?
     };
-    let mut camera = SimCamera::new(scenario.clone(), robot.clone(), job.camera.clone());
+    let mut camera = SimCamera::new(scenario.clone(), robot.clone(), job.camera);
 
     let bar = ProgressBar::new(1);
     bar.set_style(
@@ -154,12 +154,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     write_json(&args.out.join("plant_map.json"), &report.plant_map)?;
     write_json(&args.out.join("plan.json"), &report.plan)?;
     let route = args.out.join("route.png");
-    if let Err(e) = serra_planner::plot::draw(
-        &route,
-        &report.plant_map,
-        &report.plan,
-        &job.params.pallet,
-    ) {
+    if let Err(e) =
+        serra_planner::plot::draw(&route, &report.plant_map, &report.plan, &job.params.pallet)
+    {
         tracing::warn!("route plot: {e}");
     }
     let truth = match &truth_path {
@@ -317,7 +314,11 @@ fn summarise(report: &JobReport, scenario: &Scenario, truth: Option<&Truth>) -> 
 
 fn print_summary(s: &serde_json::Value, out: &Path) {
     let g = |a: &str, b: &str| s[a][b].clone();
-    println!("serra demo: {} on pallet {}", s["task"].as_str().unwrap_or("?"), s["pallet"]);
+    println!(
+        "serra demo: {} on pallet {}",
+        s["task"].as_str().unwrap_or("?"),
+        s["pallet"]
+    );
     println!(
         "  survey     {} frames, {:.1} s board time",
         g("survey", "frames"),
@@ -327,7 +328,9 @@ fn print_summary(s: &serde_json::Value, out: &Path) {
         "  map        {} of {} plants found (median centre error {:.1} mm)",
         g("map", "plants_matched"),
         g("map", "plants_true"),
-        g("map", "centre_error_median_mm").as_f64().unwrap_or(f64::NAN)
+        g("map", "centre_error_median_mm")
+            .as_f64()
+            .unwrap_or(f64::NAN)
     );
     println!(
         "  plan       {} visits, tour {:.1} s ({:.0} plants/h; serpentine {:.1} s)",
@@ -355,5 +358,12 @@ fn print_summary(s: &serde_json::Value, out: &Path) {
         "  files      {}/{{plant_map.json, plan.json, route.png, report.json, truth.json}}",
         out.display()
     );
-    println!("  result     {}", if s["ok"].as_bool() == Some(true) { "ok" } else { "NOT ok" });
+    println!(
+        "  result     {}",
+        if s["ok"].as_bool() == Some(true) {
+            "ok"
+        } else {
+            "NOT ok"
+        }
+    );
 }

@@ -278,9 +278,10 @@ fn run_with(
                 laser_on: job.laser,
             })
             .map_err(|e| JobError::Camera(e.to_string()))?;
-        let view = job.camera.view_for_commands(&job.robot, reached).map_err(|e| {
-            JobError::Config(format!("camera pose at survey frame {index}: {e}"))
-        })?;
+        let view = job
+            .camera
+            .view_for_commands(&job.robot, reached)
+            .map_err(|e| JobError::Config(format!("camera pose at survey frame {index}: {e}")))?;
         let mut params = job.detect.clone();
         if params.pot_radius_px.is_none() {
             let mm_per_px = view.mm_per_px(job.merge.rim_x);
