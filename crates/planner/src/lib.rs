@@ -17,6 +17,7 @@ pub mod plant_map;
 pub mod plot;
 pub mod spray;
 pub mod survey;
+pub mod synthetic;
 pub mod timer;
 pub mod visit;
 

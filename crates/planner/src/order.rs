@@ -424,7 +424,7 @@ pub fn optimise(c: &dyn Costs, start: Vec<usize>, opt: SearchOptions) -> (Vec<us
     let mut cost = tour.cost;
     stats.local_search_s = cost;
     let m = tour.m();
-    if m >= 8 {
+    if m >= 5 {
         let mut rng = ChaCha8Rng::seed_from_u64(opt.seed);
         let mut best = tour.t.clone();
         for k in 0..opt.max_kicks {
@@ -434,8 +434,8 @@ pub fn optimise(c: &dyn Costs, start: Vec<usize>, opt: SearchOptions) -> (Vec<us
             }
             stats.kicks += 1;
             // Local double bridge: swap adjacent segments B, C in a window.
-            let w = (m - 2).min(30);
-            let p = rng.gen_range(0..m - 1 - w.min(m - 2));
+            let w = (m - 1).min(30);
+            let p = rng.gen_range(0..m - w);
             let mut cuts = [
                 rng.gen_range(1..=w),
                 rng.gen_range(1..=w),
@@ -470,10 +470,19 @@ pub fn optimise(c: &dyn Costs, start: Vec<usize>, opt: SearchOptions) -> (Vec<us
             }
             tour.local_search(&mut queue, &mut queued);
             let new_cost = tour.cost;
-            if new_cost < cost - EPS {
+            debug_assert!(
+                (new_cost - tour_cost(c, &tour.t)).abs() < 1e-6 * (1.0 + new_cost.abs()),
+                "cost drift {} vs {}",
+                new_cost,
+                tour_cost(c, &tour.t)
+            );
+            if new_cost <= cost {
+                // Not worse: keep (sideways moves help on plateaus).
+                if new_cost < cost - EPS {
+                    stats.improving_kicks += 1;
+                }
                 cost = new_cost;
                 best.clone_from(&tour.t);
-                stats.improving_kicks += 1;
             } else {
                 tour.t.clone_from(&best);
                 let last = tour.m() - 1;
@@ -567,7 +576,7 @@ mod tests {
     fn opts() -> SearchOptions {
         SearchOptions {
             seed: 3,
-            max_kicks: 300,
+            max_kicks: 2000,
             time_budget_ms: 60_000,
         }
     }

@@ -118,6 +118,8 @@ struct CellCosts<'a> {
     cols: Vec<Column>,
     nb: Vec<Vec<u32>>,
     nb_cost: Vec<Vec<f64>>,
+    /// Costs computed for pairs outside the neighbour lists.
+    memo: std::cell::RefCell<std::collections::HashMap<u64, f64>>,
 }
 
 impl<'a> CellCosts<'a> {
@@ -140,6 +142,7 @@ impl<'a> CellCosts<'a> {
             cols,
             nb,
             nb_cost,
+            memo: Default::default(),
         }
     }
 }
@@ -158,7 +161,14 @@ impl Costs for CellCosts<'_> {
         if let Some(i) = self.nb[b].iter().position(|&x| x as usize == a) {
             return self.nb_cost[b][i];
         }
-        self.cell.transit_s(&self.cols[a], &self.cols[b])
+        let key = (a.min(b) as u64) << 32 | a.max(b) as u64;
+        if let Some(v) = self.memo.borrow().get(&key) {
+            return *v;
+        }
+        let (lo, hi) = (a.min(b), a.max(b));
+        let v = self.cell.transit_s(&self.cols[lo], &self.cols[hi]);
+        self.memo.borrow_mut().insert(key, v);
+        v
     }
     fn neighbours(&self, a: usize) -> &[u32] {
         &self.nb[a]
@@ -285,44 +295,7 @@ pub fn plan(input: &PlanInput<'_>) -> Result<Plan, PlanError> {
         u: [home.commands[0], home.commands[1]],
         low_x: home.position.x,
     };
-    // Per-plant candidates, or a reason to skip.
-    let mut feasible: Vec<Feasible> = Vec::new();
-    let mut skipped = Vec::new();
-    for (i, plant) in input.map.plants.iter().enumerate() {
-        let res = match input.task {
-            Task::Spray => spray::candidates(&cell, plant, i, &p.spray).map(|c| {
-                let n = c.len();
-                (c, vec![""; n], None)
-            }),
-            Task::Fertilise => {
-                let (g, rule) = fertilise::requested_grams(plant, &p.fertilise, p.pallet.bench_x);
-                let d = fertilise::dose(g, rule, &p.dispenser);
-                if d.steps == 0 {
-                    Err(format!(
-                        "dose {:.3} g rounds to 0 cells of {} g",
-                        d.requested_g, p.dispenser.grams_per_cell
-                    ))
-                } else {
-                    fertilise::candidates(&cell, plant, i, &p.fertilise, &d).map(|v| {
-                        let (c, s): (Vec<_>, Vec<_>) = v.into_iter().unzip();
-                        (c, s, Some(d))
-                    })
-                }
-            }
-        };
-        match res {
-            Ok((candidates, sites, dose)) => feasible.push(Feasible {
-                index: i,
-                candidates,
-                sites,
-                dose,
-            }),
-            Err(reason) => skipped.push(Skipped {
-                plant_id: plant.id.clone(),
-                reason,
-            }),
-        }
-    }
+    let (feasible, skipped) = candidates_for(&cell, input);
     // Tour over home + plants, on each plant's best candidate.
     let mut cols = vec![home_col];
     cols.extend(feasible.iter().map(|f| f.candidates[0].column()));
@@ -454,6 +427,98 @@ pub fn plan(input: &PlanInput<'_>) -> Result<Plan, PlanError> {
         survey,
         search: stats,
     })
+}
+
+/// Per-plant candidates, or a reason to skip.
+fn candidates_for(cell: &Cell<'_>, input: &PlanInput<'_>) -> (Vec<Feasible>, Vec<Skipped>) {
+    let p = input.params;
+    let mut feasible: Vec<Feasible> = Vec::new();
+    let mut skipped = Vec::new();
+    for (i, plant) in input.map.plants.iter().enumerate() {
+        let res = match input.task {
+            Task::Spray => spray::candidates(cell, plant, i, &p.spray).map(|c| {
+                let n = c.len();
+                (c, vec![""; n], None)
+            }),
+            Task::Fertilise => {
+                let (g, rule) = fertilise::requested_grams(plant, &p.fertilise, p.pallet.bench_x);
+                let d = fertilise::dose(g, rule, &p.dispenser);
+                if d.steps == 0 {
+                    Err(format!(
+                        "dose {:.3} g rounds to 0 cells of {} g",
+                        d.requested_g, p.dispenser.grams_per_cell
+                    ))
+                } else {
+                    fertilise::candidates(cell, plant, i, &p.fertilise, &d).map(|v| {
+                        let (c, s): (Vec<_>, Vec<_>) = v.into_iter().unzip();
+                        (c, s, Some(d))
+                    })
+                }
+            }
+        };
+        match res {
+            Ok((candidates, sites, dose)) => feasible.push(Feasible {
+                index: i,
+                candidates,
+                sites,
+                dose,
+            }),
+            Err(reason) => skipped.push(Skipped {
+                plant_id: plant.id.clone(),
+                reason,
+            }),
+        }
+    }
+    (feasible, skipped)
+}
+
+/// Run `f` on the tour costs the planner searches (home = node 0, then the
+/// feasible plants' best candidates in map order) and the construction
+/// tour it starts from: for the benches and tests that compare the search
+/// with an exact optimum or a long reference run on the same costs.
+pub fn with_tour_costs<R>(
+    input: &PlanInput<'_>,
+    f: impl FnOnce(&dyn Costs, Vec<usize>) -> R,
+) -> Result<R, PlanError> {
+    let p = input.params;
+    let tool = input
+        .robot
+        .tool(input.task.tool_name())
+        .map_err(|e| PlanError::Tool(e.to_string()))?;
+    let own_timer = TrajectoryTimer {
+        limits: p.limits.motion_limits(),
+    };
+    let timer: &dyn MoveTimer = input.timer.unwrap_or(&own_timer);
+    let clearance = Clearance::new(
+        &input.map.plants,
+        p.clearance.margin_mm,
+        p.clearance.pot_margin_mm,
+    );
+    let cell = Cell {
+        robot: input.robot,
+        tool: tool.offset,
+        timer,
+        clearance: &clearance,
+    };
+    let home = home_waypoint(&cell, p)?;
+    let home_col = Column {
+        at: Yz::new(home.position.y, home.position.z),
+        u: [home.commands[0], home.commands[1]],
+        low_x: home.position.x,
+    };
+    let (feasible, _) = candidates_for(&cell, input);
+
+    let mut cols = vec![home_col];
+    cols.extend(feasible.iter().map(|f| f.candidates[0].column()));
+    let costs = CellCosts::new(&cell, cols, p.order.neighbours);
+    let serp = order::serpentine(&costs, row_pitch(input.map, &feasible));
+    let nn = order::nearest_neighbour(&costs);
+    let start = if order::tour_cost(&costs, &nn) <= order::tour_cost(&costs, &serp) {
+        nn
+    } else {
+        serp
+    };
+    Ok(f(&costs, start))
 }
 
 /// The serpentine's row pitch: the median stem spacing along the belt, or

@@ -6,7 +6,7 @@
 use serra_motion::scenario::Scenario;
 use serra_vision::plant_map::{MappedPlant, PlantMap};
 
-use crate::clearance::Yz;
+use crate::clearance::{Clearance, Yz};
 
 /// The plant map of pallet `index` of a scenario, in place on the conveyor.
 /// Empty pots go to `empty_pots`. Free directions are every 15 deg azimuth
@@ -40,21 +40,26 @@ pub fn from_scenario(s: &Scenario, index: usize, margin_mm: f64) -> PlantMap {
     }
 }
 
-/// Fill `free_directions_deg` of every plant from its neighbours.
+/// Fill `free_directions_deg` of every plant from its neighbours (a
+/// spatial grid, so it scales to thousands of plants).
 pub fn set_free_directions(plants: &mut [MappedPlant], margin_mm: f64) {
-    let info: Vec<(Yz, f64)> = plants
-        .iter()
-        .map(|p| (Yz::new(p.position.y, p.position.z), p.canopy_radius_mm))
-        .collect();
+    let cl = Clearance::new(plants, margin_mm, 0.0);
+    let reach = cl.obstacles.iter().map(|o| o.canopy_r).fold(0.0, f64::max);
     for (i, p) in plants.iter_mut().enumerate() {
-        let (c, r) = info[i];
+        let o = cl.obstacles[i];
+        let near: Vec<usize> = cl
+            .near(o.centre, 2.0 * reach + 15.0 + margin_mm)
+            .into_iter()
+            .filter(|&j| j != i)
+            .collect();
         p.free_directions_deg = (0..24)
             .map(|k| k as f64 * 15.0)
             .filter(|&a| {
-                let e = c.offset(Yz::azimuth(a), r + 15.0);
-                info.iter()
-                    .enumerate()
-                    .all(|(j, (cj, rj))| j == i || e.dist(*cj) >= rj + margin_mm)
+                let e = o.centre.offset(Yz::azimuth(a), o.canopy_r + 15.0);
+                near.iter().all(|&j| {
+                    let q = &cl.obstacles[j];
+                    e.dist(q.centre) >= q.canopy_r + margin_mm
+                })
             })
             .collect();
     }

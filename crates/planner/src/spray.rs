@@ -68,31 +68,53 @@ pub fn candidates(
             sp.min_ring_mm
         ));
     }
-    // Directions: free ones first, then an even ring.
-    let mut dirs: Vec<(f64, bool)> = plant
+    // The map's free directions are where the leaves leave room: use them
+    // when any works; the even ring of `spray.directions` only as a fall-back.
+    let free: Vec<f64> = plant
         .free_directions_deg
         .iter()
-        .map(|d| (wrap_deg(*d), true))
+        .map(|d| wrap_deg(*d))
         .collect();
-    for k in 0..sp.directions {
-        dirs.push((k as f64 * 360.0 / sp.directions as f64, false));
-    }
+    let ring: Vec<f64> = (0..sp.directions)
+        .map(|k| k as f64 * 360.0 / sp.directions as f64)
+        .collect();
     let mut out = Vec::new();
     let mut first_err: Option<String> = None;
-    for (phi, free) in dirs {
-        match candidate(cell, plant, index, sp, c, x_ul, top_x, ring0, phi, free) {
-            Ok(cand) => out.push(cand),
-            Err(e) => {
-                if first_err.is_none() || free {
+    for (dirs, is_free) in [(free, true), (ring, false)] {
+        // Spread the tries around the stem and stop once there is a fair
+        // choice (twice `spray.candidates`) for the tour's direction DP.
+        let n = dirs.len();
+        let stride = if n > 4 { (n / 4) | 1 } else { 1 };
+        let stride = if n % stride == 0 && stride > 1 {
+            stride + 2
+        } else {
+            stride
+        };
+        let mut tried = vec![false; n];
+        let mut order = Vec::with_capacity(n);
+        let mut k = 0;
+        for _ in 0..n {
+            while tried[k % n] {
+                k += 1;
+            }
+            tried[k % n] = true;
+            order.push(dirs[k % n]);
+            k += stride;
+        }
+        for phi in order {
+            if out.len() >= 2 * sp.candidates {
+                break;
+            }
+            match candidate(cell, plant, index, sp, c, x_ul, top_x, ring0, phi, is_free) {
+                Ok(cand) => out.push(cand),
+                Err(e) => {
                     first_err.get_or_insert(e);
                 }
             }
         }
-    }
-    // The map's free directions are where the leaves leave room: use them
-    // when any works, the even ring only as a fall-back.
-    if out.iter().any(|c| c.from_free_direction) {
-        out.retain(|c| c.from_free_direction);
+        if !out.is_empty() {
+            break;
+        }
     }
     if out.is_empty() {
         return Err(format!(
@@ -244,14 +266,14 @@ fn candidate(
     let dwell_s = k as f64 * (sp.pulse_ms + sp.valve_ms) / 1000.0;
     // Margin of E to the nearest other canopy footprint.
     let margin_mm = cl
-        .near(e, 400.0)
+        .near(e, 2.0 * plant.canopy_radius_mm + 40.0)
         .into_iter()
         .filter(|&j| j != index)
         .map(|j| {
             let o = &cl.obstacles[j];
             e.dist(o.centre) - o.inflated_r
         })
-        .fold(400.0, f64::min);
+        .fold(40.0, f64::min);
     let column_u = [inner[0].commands[0], inner[0].commands[1]];
     Ok(Candidate {
         direction_deg: wrap_deg(phi),

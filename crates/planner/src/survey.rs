@@ -107,20 +107,31 @@ pub fn plan_survey(
         }
         rows.push(row);
     }
-    let ns_y = (pallet.length_y_mm / 10.0).floor() as usize + 1;
-    let ns_z = (pallet.width_z_mm / 10.0).floor() as usize + 1;
+    // Samples every 10 mm (coarser on huge pallets: at most ~20,000).
+    let area = pallet.length_y_mm * pallet.width_z_mm;
+    let ds = (area / 20_000.0).sqrt().max(10.0);
+    let ns_y = (pallet.length_y_mm / ds).floor() as usize + 1;
+    let ns_z = (pallet.width_z_mm / ds).floor() as usize + 1;
     let samples: Vec<Yz> = (0..ns_y)
-        .flat_map(|i| (0..ns_z).map(move |j| Yz::new(y0 + 10.0 * i as f64, z0 + 10.0 * j as f64)))
+        .flat_map(|i| (0..ns_z).map(move |j| Yz::new(y0 + ds * i as f64, z0 + ds * j as f64)))
         .collect();
+    // Only views whose centre is within a footprint diagonal can see a sample.
+    let reach = step * 2.0;
+    let near = |pose: &SurveyPose, p: Yz| (pose.centre.y - p.y).hypot(pose.centre.z - p.z) < reach;
     let mut covered: Vec<bool> = samples
         .iter()
-        .map(|p| rows.iter().flatten().any(|(_, v)| in_core(v, *p)))
+        .map(|p| {
+            rows.iter()
+                .flatten()
+                .any(|(pose, v)| near(pose, *p) && in_core(v, *p))
+        })
         .collect();
     // Repair: a pose on the first uncovered sample, while it helps.
     let mut extra: Vec<SurveyPose> = Vec::new();
     let mut give_up = vec![false; samples.len()];
+    let mut next = 0;
     while extra.len() < 64 {
-        let Some(i) = (0..samples.len()).find(|&i| !covered[i] && !give_up[i]) else {
+        let Some(i) = (next..samples.len()).find(|&i| !covered[i] && !give_up[i]) else {
             break;
         };
         // Centred on the sample, or pulled towards the pallet centre when
@@ -133,10 +144,11 @@ pub fn plan_survey(
             );
             pose_at(c).filter(|(_, v)| in_core(v, samples[i]))
         });
+        next = i;
         match found {
             Some((pose, view)) => {
                 for (k, p) in samples.iter().enumerate() {
-                    if !covered[k] && in_core(&view, *p) {
+                    if !covered[k] && near(&pose, *p) && in_core(&view, *p) {
                         covered[k] = true;
                     }
                 }

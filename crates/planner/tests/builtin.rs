@@ -1,6 +1,7 @@
 //! The planner on the simulated cell's true plants: every plant visited
 //! once or skipped with a reason, every waypoint reachable and clear.
 
+use proptest::prelude::*;
 use serra_motion::kinematics::Position;
 use serra_motion::robot::RobotModel;
 use serra_motion::scenario::Scenario;
@@ -8,7 +9,7 @@ use serra_planner::plan::{plan, PlanInput};
 use serra_planner::plant_map::from_scenario;
 use serra_planner::visit::Action;
 use serra_planner::{PlanParams, Task};
-use serra_vision::plant_map::PlantMap;
+use serra_vision::plant_map::{MappedPlant, PlantMap};
 
 fn run(map: &PlantMap, task: Task, params: &PlanParams) -> serra_planner::Plan {
     let robot = RobotModel::nominal();
@@ -32,7 +33,7 @@ fn inside_other(map: &PlantMap, own: &str, p: &Position) -> Option<String> {
     })
 }
 
-pub fn check(map: &PlantMap, plan: &serra_planner::Plan, task: Task) {
+fn check(map: &PlantMap, plan: &serra_planner::Plan, task: Task) {
     let robot = RobotModel::nominal();
     let tool = robot.tool(task.tool_name()).unwrap();
     let mut seen: Vec<&str> = plan.visits.iter().map(|v| v.plant_id.as_str()).collect();
@@ -92,5 +93,61 @@ fn builtin_spray_and_fertilise() {
             }
             check(&map, &p, task);
         }
+    }
+}
+
+fn random_map(spec: Vec<(f64, f64, f64, f64, f64, bool)>) -> PlantMap {
+    // Plants on a 3 x 5 grid of 180 mm (like the scenario) with random
+    // jitter, sizes and heights; some with no free directions given.
+    let plants = spec
+        .into_iter()
+        .enumerate()
+        .map(|(k, (dy, dz, r, h, pot, free))| {
+            let (row, col) = ((k / 5) as f64, (k % 5) as f64);
+            MappedPlant {
+                id: format!("R{k}"),
+                position: Position::new(-510.0, (row - 1.0) * 180.0 + dy, 640.0 + col * 180.0 + dz),
+                pot_radius_mm: pot,
+                canopy_radius_mm: r,
+                canopy_height_mm: h,
+                free_directions_deg: if free {
+                    vec![0.0, 135.0, 270.0]
+                } else {
+                    vec![]
+                },
+                pallet: None,
+                canopy_center: None,
+                flowers: None,
+                confidence: None,
+                views: None,
+            }
+        })
+        .collect();
+    PlantMap {
+        plants,
+        empty_pots: vec![],
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(48))]
+
+    /// On random maps: every plant visited once or skipped with a reason,
+    /// all waypoints reachable (FK of the commands is the waypoint), spray
+    /// points under the plant's own canopy, no waypoint in another canopy,
+    /// and the tour no slower than the serpentine.
+    #[test]
+    fn random_maps_keep_every_rule(
+        spec in prop::collection::vec((-30.0f64..30.0, -30.0f64..30.0, 70.0f64..130.0, 5.0f64..150.0, 50.0f64..75.0, any::<bool>()), 1..15),
+        fert in any::<bool>(),
+        seed in 0u64..100,
+    ) {
+        let map = random_map(spec);
+        let task = if fert { Task::Fertilise } else { Task::Spray };
+        let mut params = PlanParams::default();
+        params.order.seed = seed;
+        params.order.max_kicks = 200;
+        let p = run(&map, task, &params);
+        check(&map, &p, task);
     }
 }
