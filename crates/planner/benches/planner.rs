@@ -101,22 +101,22 @@ fn quality() {
                     .0,
                 );
                 let mut best = f64::INFINITY;
-                for s in 0..6 {
-                    let t = optimise(c, start.clone(), o(1000 + s, 20 * params.order.max_kicks)).0;
+                for s in 0..4 {
+                    let t = optimise(c, start.clone(), o(1000 + s, 10 * params.order.max_kicks)).0;
                     best = best.min(tour_cost(c, &t));
                 }
                 // The greedy start and the serpentine are references too.
                 let serp = order::serpentine(c, 200.0);
                 best = best.min(tour_cost(
                     c,
-                    &optimise(c, serp, o(77, 20 * params.order.max_kicks)).0,
+                    &optimise(c, serp, o(77, 10 * params.order.max_kicks)).0,
                 ));
                 (got, best)
             })
             .expect("plan");
         println!(
-            "quality N={n}: default search {got:.1} s, reference (7 x {} kicks) {reference:.1} s, gap {:.2} %",
-            20 * params.order.max_kicks,
+            "quality N={n}: default search {got:.1} s, reference (best of 5 runs x {} kicks) {reference:.1} s, gap {:.2} %",
+            10 * params.order.max_kicks,
             100.0 * (got / reference - 1.0)
         );
     }
