@@ -5,8 +5,36 @@
 //! so ten thousand plants cost no more per query than ten.
 
 use std::collections::HashMap;
+use std::hash::{BuildHasherDefault, Hasher};
 
 use serra_vision::plant_map::MappedPlant;
+
+/// A fast hasher for small integer keys (grid cells, node pairs): the
+/// FxHash mix; not DoS-resistant, which these internal maps do not need.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct FastHasher(u64);
+
+const FX: u64 = 0x51_7c_c1_b7_27_22_0a_95;
+
+impl Hasher for FastHasher {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+    fn write(&mut self, bytes: &[u8]) {
+        for b in bytes {
+            self.0 = (self.0.rotate_left(5) ^ *b as u64).wrapping_mul(FX);
+        }
+    }
+    fn write_u64(&mut self, i: u64) {
+        self.0 = (self.0.rotate_left(5) ^ i).wrapping_mul(FX);
+    }
+    fn write_i64(&mut self, i: i64) {
+        self.write_u64(i as u64);
+    }
+}
+
+/// A hash map with [`FastHasher`].
+pub type FastMap<K, V> = HashMap<K, V, BuildHasherDefault<FastHasher>>;
 
 /// A point of the horizontal plane of the base frame: y along the belt, z across it (mm).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -67,7 +95,7 @@ pub struct Clearance {
     /// Margin around pots (mm).
     pub pot_margin: f64,
     cell: f64,
-    grid: HashMap<(i64, i64), Vec<u32>>,
+    grid: FastMap<(i64, i64), Vec<u32>>,
 }
 
 impl Clearance {
@@ -89,7 +117,7 @@ impl Clearance {
             .collect();
         let max_r = obstacles.iter().map(|o| o.inflated_r).fold(1.0, f64::max);
         let cell = 2.0 * max_r;
-        let mut grid: HashMap<(i64, i64), Vec<u32>> = HashMap::new();
+        let mut grid: FastMap<(i64, i64), Vec<u32>> = FastMap::default();
         for (i, o) in obstacles.iter().enumerate() {
             let (lo_y, hi_y) = (o.centre.y - o.inflated_r, o.centre.y + o.inflated_r);
             let (lo_z, hi_z) = (o.centre.z - o.inflated_r, o.centre.z + o.inflated_r);

@@ -119,7 +119,7 @@ struct CellCosts<'a> {
     nb: Vec<Vec<u32>>,
     nb_cost: Vec<Vec<f64>>,
     /// Costs computed for pairs outside the neighbour lists.
-    memo: std::cell::RefCell<std::collections::HashMap<u64, f64>>,
+    memo: std::cell::RefCell<crate::clearance::FastMap<u64, f64>>,
 }
 
 impl<'a> CellCosts<'a> {
@@ -295,7 +295,9 @@ pub fn plan(input: &PlanInput<'_>) -> Result<Plan, PlanError> {
         u: [home.commands[0], home.commands[1]],
         low_x: home.position.x,
     };
+    let t0 = std::time::Instant::now();
     let (feasible, skipped) = candidates_for(&cell, input);
+    tracing::debug!(ms = t0.elapsed().as_millis() as u64, "candidates");
     // Tour over home + plants, on each plant's best candidate.
     let mut cols = vec![home_col];
     cols.extend(feasible.iter().map(|f| f.candidates[0].column()));
@@ -308,6 +310,7 @@ pub fn plan(input: &PlanInput<'_>) -> Result<Plan, PlanError> {
     } else {
         (serp.clone(), "serpentine")
     };
+    tracing::debug!(ms = t0.elapsed().as_millis() as u64, "construction");
     let (tour, mut stats) = order::optimise(
         &costs,
         start,
@@ -318,6 +321,11 @@ pub fn plan(input: &PlanInput<'_>) -> Result<Plan, PlanError> {
         },
     );
     stats.construction = name.into();
+    tracing::debug!(
+        ms = t0.elapsed().as_millis() as u64,
+        kicks = stats.kicks,
+        "search"
+    );
     let plants: Vec<Vec<Candidate>> = feasible.iter().map(|f| f.candidates.clone()).collect();
     let to_order =
         |t: &[usize]| -> Vec<usize> { t.iter().filter(|&&x| x != 0).map(|&x| x - 1).collect() };
@@ -410,6 +418,10 @@ pub fn plan(input: &PlanInput<'_>) -> Result<Plan, PlanError> {
     };
     total += cell.path_s(&[prev_last, home_top, home.clone()]);
     let camera = input.camera.copied().unwrap_or_else(CameraModel::nominal);
+    tracing::debug!(
+        ms = t0.elapsed().as_millis() as u64,
+        "directions and visits"
+    );
     let survey = plan_survey(input.robot, &camera, &p.survey, &p.pallet, timer);
     let n = visits.len();
     Ok(Plan {
