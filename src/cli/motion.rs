@@ -478,6 +478,17 @@ fn read_plan(path: &Path) -> anyhow::Result<(Option<String>, Vec<Waypoint>)> {
         .and_then(|x| x.as_array())
         .ok_or_else(|| input_error(format!("plan {}: no visits[] array", path.display())))?;
     let mut out = Vec::new();
+    let home = match v.get("home") {
+        Some(h) if !h.is_null() => Some(plan_waypoint(
+            h,
+            None,
+            &format!("plan {}: home", path.display()),
+        )?),
+        _ => None,
+    };
+    if let Some(h) = home {
+        out.push(h);
+    }
     for (vi, visit) in visits.iter().enumerate() {
         let wps = visit
             .get("waypoints")
@@ -488,50 +499,15 @@ fn read_plan(path: &Path) -> anyhow::Result<(Option<String>, Vec<Waypoint>)> {
                     path.display()
                 ))
             })?;
+        let visit_steps = visit.get("steps").and_then(|x| x.as_f64());
         for (wi, w) in wps.iter().enumerate() {
             let at = format!("plan {}: visits[{vi}].waypoints[{wi}]", path.display());
-            let target = if let Some(c) = w.get("commands").filter(|c| !c.is_null()) {
-                let u: [f64; 3] = serde_json::from_value(c.clone())
-                    .map_err(|e| input_error(format!("{at}.commands: {e}")))?;
-                Target::Commands(u)
-            } else if let Some(p) = w.get("position") {
-                let p: Position = serde_json::from_value(p.clone())
-                    .map_err(|e| input_error(format!("{at}.position: {e}")))?;
-                Target::Position(p)
-            } else {
-                return Err(input_error(format!("{at}: needs commands or position")));
-            };
-            let kind = w.get("action").and_then(|a| a.as_str()).unwrap_or("move");
-            let num = |k: &str| w.get(k).and_then(|x| x.as_f64());
-            let action = match kind {
-                "move" | "approach" | "retreat" | "entry" | "exit" => Action::None,
-                "spray" => Action::Spray {
-                    ms: num("spray_ms")
-                        .or(num("duration_ms"))
-                        .unwrap_or(500.0)
-                        .max(0.0) as u32,
-                },
-                "dose" => Action::Dose {
-                    steps: num("dispenser_steps")
-                        .or(num("steps"))
-                        .unwrap_or(0.0)
-                        .max(0.0) as u32,
-                },
-                other => {
-                    return Err(input_error(format!(
-                        "{at}.action: unknown action {other:?} (move, spray, dose)"
-                    )))
-                }
-            };
-            let path_kind = match w.get("path").and_then(|x| x.as_str()) {
-                Some("line") => PathKind::Line,
-                _ => PathKind::Joint,
-            };
-            out.push(Waypoint {
-                target,
-                path: path_kind,
-                action,
-            });
+            out.push(plan_waypoint(w, visit_steps, &at)?);
+        }
+    }
+    if let Some(h) = home {
+        if !visits.is_empty() {
+            out.push(h);
         }
     }
     if out.is_empty() {
@@ -541,6 +517,76 @@ fn read_plan(path: &Path) -> anyhow::Result<(Option<String>, Vec<Waypoint>)> {
         )));
     }
     Ok((tool, out))
+}
+
+/// One waypoint of a plan: `commands` (or `position`), `action` (`move`,
+/// `spray` with `pulse_ms`, `dose` with the visit's `steps`), and `phase`:
+/// `descend`, `work` and `retreat` are straight lines of the tool (down the
+/// entry column, under the leaves, back out), `approach` a joint move.
+fn plan_waypoint(
+    w: &serde_json::Value,
+    visit_steps: Option<f64>,
+    at: &str,
+) -> anyhow::Result<Waypoint> {
+    let target = if let Some(c) = w.get("commands").filter(|c| !c.is_null()) {
+        let u: [f64; 3] = serde_json::from_value(c.clone())
+            .map_err(|e| input_error(format!("{at}.commands: {e}")))?;
+        Target::Commands(u)
+    } else if let Some(p) = w.get("position") {
+        let p: Position = serde_json::from_value(p.clone())
+            .map_err(|e| input_error(format!("{at}.position: {e}")))?;
+        Target::Position(p)
+    } else {
+        return Err(input_error(format!("{at}: needs commands or position")));
+    };
+    let num = |k: &str| w.get(k).and_then(|x| x.as_f64());
+    let kind = w.get("action").and_then(|a| a.as_str()).unwrap_or("move");
+    let action = match kind {
+        "move" => Action::None,
+        "spray" => {
+            let ms = num("pulse_ms").or(num("spray_ms")).unwrap_or(500.0);
+            if !(ms.is_finite() && (0.0..=60_000.0).contains(&ms)) {
+                return Err(input_error(format!(
+                    "{at}.pulse_ms: {ms} is outside 0..=60000 ms"
+                )));
+            }
+            Action::Spray {
+                ms: ms.round() as u32,
+            }
+        }
+        "dose" => {
+            let n = num("steps")
+                .or(num("dispenser_steps"))
+                .or(visit_steps)
+                .unwrap_or(0.0);
+            if !(n.is_finite() && (0.0..=1_000_000.0).contains(&n)) {
+                return Err(input_error(format!(
+                    "{at}.steps: {n} is outside 0..=1000000"
+                )));
+            }
+            Action::Dose {
+                steps: n.round() as u32,
+            }
+        }
+        other => {
+            return Err(input_error(format!(
+                "{at}.action: unknown action {other:?} (move, spray, dose)"
+            )))
+        }
+    };
+    let path = match w.get("path").and_then(|x| x.as_str()) {
+        Some("line") => PathKind::Line,
+        Some("joint") => PathKind::Joint,
+        _ => match w.get("phase").and_then(|x| x.as_str()) {
+            Some("descend" | "work" | "retreat") => PathKind::Line,
+            _ => PathKind::Joint,
+        },
+    };
+    Ok(Waypoint {
+        target,
+        path,
+        action,
+    })
 }
 
 fn run_plan(a: RunArgs) -> anyhow::Result<ExitCode> {
