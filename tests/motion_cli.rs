@@ -216,3 +216,84 @@ fn run_executes_a_plan_with_spray_and_dose_actions() {
     assert_eq!(out.status.code(), Some(2));
     assert!(stderr(&out).contains("weld"), "{}", stderr(&out));
 }
+
+/// The end-to-end chain: the scenario's plants as a plant map, `serra plan`
+/// makes the visits, `serra motion run` executes them (home, approach,
+/// descent, slide under the leaves, spray, retreat) on the simulator.
+#[test]
+fn plan_then_run_sprays_the_first_plants() {
+    use serra_motion::scenario::Scenario;
+    use serra_vision::plant_map::{MappedPlant, PlantMap};
+    let s = Scenario::builtin();
+    let plants: Vec<MappedPlant> = s
+        .placed(0)
+        .into_iter()
+        .filter_map(|p| {
+            let plant = p.pot.plant.as_ref()?;
+            Some(MappedPlant {
+                id: p.pot.id.clone(),
+                position: p.rim_centre,
+                pot_radius_mm: p.pot.rim_radius_mm,
+                canopy_radius_mm: plant.canopy_radius_mm,
+                canopy_height_mm: plant.canopy_height_mm,
+                free_directions_deg: Vec::new(),
+                pallet: Some(p.pallet.to_string()),
+                canopy_center: None,
+                flowers: None,
+                confidence: None,
+                views: None,
+            })
+        })
+        .take(2)
+        .collect();
+    assert_eq!(plants.len(), 2);
+    let dir = tempfile::tempdir().unwrap();
+    let map = dir.path().join("map.json");
+    std::fs::write(
+        &map,
+        serde_json::to_string(&PlantMap {
+            plants,
+            empty_pots: Vec::new(),
+        })
+        .unwrap(),
+    )
+    .unwrap();
+    let out = serra(&[
+        "plan",
+        "--plants",
+        map.to_str().unwrap(),
+        "--task",
+        "spray",
+        "--json",
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let plan = dir.path().join("plan.json");
+    std::fs::write(&plan, &out.stdout).unwrap();
+    let p = json(&out);
+    let n_wp: usize = p["visits"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v["waypoints"].as_array().unwrap().len())
+        .sum();
+    assert!(n_wp > 0, "{p}");
+    let out = serra(&[
+        "motion",
+        "run",
+        "--link",
+        "sim",
+        "--plan",
+        plan.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let v = json(&out);
+    assert_eq!(v["reached"], true, "{v}");
+    // Home, every visit's waypoints, home again.
+    assert_eq!(
+        v["waypoints_done"].as_u64().unwrap() as usize,
+        n_wp + 2,
+        "{v}"
+    );
+    assert!(v["max_following_error_mm"].as_f64().unwrap() < 3.0, "{v}");
+}
