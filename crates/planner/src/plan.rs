@@ -228,11 +228,12 @@ fn knn(pts: &[Yz], k: usize) -> Vec<Vec<u32>> {
                 }
             }
             // Everything within `ring * cell` has been seen.
-            let enough = cand.len() >= k && {
-                cand.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-                cand[k.saturating_sub(1)].0 <= ring as f64 * cell
-            };
-            if enough || k == 0 || (ring as usize > gy.max(gz)) {
+            let enough = k == 0
+                || cand.len() >= k && {
+                    cand.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+                    cand[k.saturating_sub(1)].0 <= ring as f64 * cell
+                };
+            if enough || (ring as usize > gy.max(gz)) {
                 break;
             }
             ring += 1;

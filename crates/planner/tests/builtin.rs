@@ -151,3 +151,18 @@ proptest! {
         check(&map, &p, task);
     }
 }
+
+#[test]
+fn empty_maps_and_maps_where_every_plant_is_skipped() {
+    let p = run(&PlantMap::default(), Task::Spray, &PlanParams::default());
+    assert!(p.visits.is_empty() && p.skipped.is_empty());
+    let far = random_map(vec![(0.0, 3000.0, 100.0, 100.0, 60.0, false)]);
+    let p = run(&far, Task::Fertilise, &PlanParams::default());
+    assert!(p.visits.is_empty());
+    assert_eq!(p.skipped.len(), 1);
+    assert!(
+        p.skipped[0].reason.contains("unreachable"),
+        "{}",
+        p.skipped[0].reason
+    );
+}
