@@ -98,32 +98,37 @@ pub fn gaussian_blur(col: &mut [[f32; 3]], w: usize, h: usize, sigma: f64) {
         .collect();
     let s: f32 = k.iter().sum();
     k.iter_mut().for_each(|v| *v /= s);
+    // Rows: a clamped, padded copy of each row, then the taps.
     let mut tmp = vec![[0.0f32; 3]; w * h];
+    let mut pad = vec![[0.0f32; 3]; w + 2 * r];
     for y in 0..h {
         let row = &col[y * w..(y + 1) * w];
-        for x in 0..w {
+        for (i, p) in pad.iter_mut().enumerate() {
+            *p = row[(i as isize - r as isize).clamp(0, w as isize - 1) as usize];
+        }
+        let out = &mut tmp[y * w..(y + 1) * w];
+        for (x, o) in out.iter_mut().enumerate() {
             let mut acc = [0.0f32; 3];
-            for (i, kv) in k.iter().enumerate() {
-                let xx = (x as isize + i as isize - r as isize).clamp(0, w as isize - 1) as usize;
-                let p = row[xx];
+            for (kv, p) in k.iter().zip(&pad[x..x + 2 * r + 1]) {
                 acc[0] += kv * p[0];
                 acc[1] += kv * p[1];
                 acc[2] += kv * p[2];
             }
-            tmp[y * w + x] = acc;
+            *o = acc;
         }
     }
+    // Columns, a whole row at a time (sequential memory).
     for y in 0..h {
-        for x in 0..w {
-            let mut acc = [0.0f32; 3];
-            for (i, kv) in k.iter().enumerate() {
-                let yy = (y as isize + i as isize - r as isize).clamp(0, h as isize - 1) as usize;
-                let p = tmp[yy * w + x];
-                acc[0] += kv * p[0];
-                acc[1] += kv * p[1];
-                acc[2] += kv * p[2];
+        let out = &mut col[y * w..(y + 1) * w];
+        out.iter_mut().for_each(|p| *p = [0.0; 3]);
+        for (i, kv) in k.iter().enumerate() {
+            let yy = (y as isize + i as isize - r as isize).clamp(0, h as isize - 1) as usize;
+            let src = &tmp[yy * w..(yy + 1) * w];
+            for (o, p) in out.iter_mut().zip(src) {
+                o[0] += kv * p[0];
+                o[1] += kv * p[1];
+                o[2] += kv * p[2];
             }
-            col[y * w + x] = acc;
         }
     }
 }
@@ -141,7 +146,7 @@ pub fn to_image(col: &[[f32; 3]], w: usize, h: usize, noise_sigma: f64, seed: u6
             let level = 255.0 * (lin / (1.0 + 0.25 * lin)) * 1.25;
             let n = gauss_from_hash(mix64(hsh.wrapping_add(ch as u64)));
             let s = sig * (0.6 + 0.4 * (level.max(0.0) / 128.0).sqrt());
-            out.0[ch] = (level + n * s).round().clamp(0.0, 255.0) as u8;
+            out.0[ch] = ((level + n * s).clamp(0.0, 255.0) + 0.5) as u8;
         }
     }
     img
@@ -176,4 +181,27 @@ pub fn encode_png(img: &RgbImage) -> Result<Vec<u8>, image::ImageError> {
 pub fn jpeg_round_trip(img: &RgbImage, quality: u8) -> Result<RgbImage, image::ImageError> {
     let buf = encode_jpeg(img, quality)?;
     Ok(image::load_from_memory_with_format(&buf, image::ImageFormat::Jpeg)?.to_rgb8())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn blur_keeps_flat_fields_and_energy() {
+        let (w, h) = (31, 23);
+        let mut flat = vec![[0.4f32, 0.5, 0.6]; w * h];
+        gaussian_blur(&mut flat, w, h, 1.7);
+        assert!(flat
+            .iter()
+            .all(|p| (p[0] - 0.4).abs() < 1e-5 && (p[2] - 0.6).abs() < 1e-5));
+        let mut dot = vec![[0.0f32; 3]; w * h];
+        dot[11 * w + 15] = [1.0, 0.0, 0.0];
+        gaussian_blur(&mut dot, w, h, 1.2);
+        let sum: f32 = dot.iter().map(|p| p[0]).sum();
+        assert!((sum - 1.0).abs() < 1e-4, "{sum}");
+        let peak = dot[11 * w + 15][0];
+        assert!(dot.iter().all(|p| p[0] <= peak) && dot[11 * w + 16][0] > 0.0);
+        assert!((dot[11 * w + 16][0] - dot[11 * w + 14][0]).abs() < 1e-6);
+    }
 }
