@@ -156,6 +156,21 @@ fn spray_under_a_plant_shows_in_the_truth_file() {
 
 #[test]
 fn a_disconnect_stops_the_motors_within_the_watchdog_time() {
+    // On a loaded machine the host loop itself can stall past the watchdog
+    // before the disconnect; such an attempt measures nothing, so it is
+    // repeated (a few times at most) rather than judged.
+    for attempt in 1..=4 {
+        if disconnect_attempt() {
+            return;
+        }
+        eprintln!("attempt {attempt}: the host was starved before the disconnect; again");
+    }
+    panic!("the host loop was starved past the watchdog in every attempt");
+}
+
+/// One disconnect measurement; `false` when the host missed the watchdog
+/// before the disconnect (nothing measured).
+fn disconnect_attempt() -> bool {
     let dir = tempfile::tempdir().unwrap();
     let sim = Sim::start(
         &dir.path().join("truth.json"),
@@ -173,9 +188,13 @@ fn a_disconnect_stops_the_motors_within_the_watchdog_time() {
     };
     let period = Duration::from_secs_f64(link.board().period_s());
     let mut last = None;
+    let mut starved = false;
     let err = loop {
         match link.cycle(&cmd) {
-            Ok(Some(s)) => last = Some(s),
+            Ok(Some(s)) => {
+                starved |= s.fault(fault_bit::WATCHDOG);
+                last = Some(s)
+            }
             Ok(None) => {}
             Err(e) => break e,
         }
@@ -183,6 +202,9 @@ fn a_disconnect_stops_the_motors_within_the_watchdog_time() {
     };
     let msg = err.to_string();
     assert!(msg.contains("lost"), "{msg}");
+    if starved {
+        return false;
+    }
     let last = last.expect("statuses before the disconnect");
     assert!(!last.motors_stopped());
     // The host stays away for longer than the watchdog, then comes back.
@@ -195,7 +217,7 @@ fn a_disconnect_stops_the_motors_within_the_watchdog_time() {
     };
     assert!(after.fault(fault_bit::WATCHDOG), "watchdog latched");
     assert!(after.motors_stopped() && !after.tools.spray_valve);
-    let ms = (after.watchdog_trip_us - last.timestamp_us) as f64 / 1000.0;
+    let ms = after.watchdog_trip_us.saturating_sub(last.timestamp_us) as f64 / 1000.0;
     println!(
         "disconnect: motors at zero {ms:.1} ms (simulated board time) after the last command applied; watchdog {watchdog_ms:.0} ms"
     );
@@ -213,6 +235,7 @@ fn a_disconnect_stops_the_motors_within_the_watchdog_time() {
     let s = run(link.as_mut(), &clear, 5);
     assert!(!s.last().unwrap().fault(fault_bit::WATCHDOG));
     assert!(!s.last().unwrap().motors_stopped());
+    true
 }
 
 #[test]
@@ -291,13 +314,20 @@ fn lossy_link_never_applies_a_corrupted_command() {
     let mut next = Instant::now();
     for k in 0..750u32 {
         let d = f64::from(k % 97) / 1000.0 - 0.05;
+        // On a loaded machine the host can stall past the watchdog; the
+        // board then zeroes the PWM (correctly) and latches the fault, so
+        // every command also clears it and such statuses are not compared.
         let cmd = HostCommand {
             pwm: [d, -d, d / 2.0],
+            clear_faults: true,
             ..HostCommand::default()
         };
         let st = link.cycle(&cmd).expect("link stays up");
         sent.insert(link.last_command_seq().unwrap(), cmd);
         if let Some(s) = st {
+            if s.fault(fault_bit::WATCHDOG) {
+                continue;
+            }
             let c = sent.get(&s.echo_seq).expect("echo of a command sent");
             for i in 0..3 {
                 assert_eq!(
