@@ -79,7 +79,11 @@ fn commands_in(help: &str) -> Vec<String> {
                 break;
             }
             // A command starts two spaces in; wrapped help text further in.
-            if line.as_bytes().get(2).is_some_and(|b| b.is_ascii_whitespace()) {
+            if line
+                .as_bytes()
+                .get(2)
+                .is_some_and(|b| b.is_ascii_whitespace())
+            {
                 continue;
             }
             if let Some(name) = line.split_whitespace().next() {
