@@ -105,13 +105,7 @@ pub fn measure_all(
                 }
             }
         }
-        let mut sorted: Vec<f64> = ext.iter().copied().filter(|e| *e > 0.0).collect();
-        sorted.sort_by(f64::total_cmp);
-        let canopy_r = if sorted.is_empty() {
-            (a.area / std::f64::consts::PI).sqrt()
-        } else {
-            sorted[((sorted.len() as f64 - 1.0) * 0.9).round() as usize]
-        };
+        let canopy_r = mean_extent(&ext).unwrap_or((a.area / std::f64::consts::PI).sqrt());
         let outline = outline_of(labels, canopy, label, a, w)?
             .into_iter()
             .map(|(x, y)| to_full(x, y))
@@ -139,6 +133,25 @@ pub fn measure_all(
         });
     }
     Ok(out)
+}
+
+/// The canopy radius as the ground truth defines it: the mean over the
+/// sectors of the farthest canopy point, empty sectors filled from their
+/// neighbours; `None` when every sector is empty.
+fn mean_extent(ext: &[f64; SECTORS]) -> Option<f64> {
+    if ext.iter().all(|e| *e <= 0.0) {
+        return None;
+    }
+    let mut e = *ext;
+    while e.iter().any(|v| *v <= 0.0) {
+        let prev = e;
+        for b in 0..SECTORS {
+            if prev[b] <= 0.0 {
+                e[b] = prev[(b + SECTORS - 1) % SECTORS].max(prev[(b + 1) % SECTORS]);
+            }
+        }
+    }
+    Some(e.iter().sum::<f64>() / SECTORS as f64)
 }
 
 fn sector_of(angle: f64) -> usize {
