@@ -17,8 +17,8 @@
 //!    from the rim edges visible between the leaves (a robust circle fit),
 //!    and empty pots (rims with soil and no leaves inside).
 //! 4. [`measure`]: per plant the canopy area, centre, outline, radius from
-//!    the stem point (a high quantile of the per-sector extent, so a
-//!    neighbour's cut does not shrink it), the flower count, the free
+//!    the stem point (the mean over 72 sectors of the farthest canopy
+//!    point, as the ground truth defines it), the flower count, the free
 //!    directions at the rim and a confidence.
 //!
 //! Angles in image space: 0 deg is +u (right), 90 deg is +v (down).
