@@ -1,9 +1,9 @@
 //! End-to-end tests of `serra motion` through the real binary: against
 //! `serra sim` over TCP, and against the in-process simulator.
 
-mod motion_common;
+mod common;
 
-use motion_common::{json, serra, Sim};
+use common::{json, serra, Sim};
 
 fn stderr(o: &std::process::Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()

@@ -1,16 +1,16 @@
 //! End-to-end: the real `serra sim` binary on 127.0.0.1:0, driven over TCP
 //! with the serra hardware-link client.
 
-mod sim_common;
+mod common;
 
 use std::time::{Duration, Instant};
 
+use common::Sim;
 use serra_motion::link::protocol::fault_bit;
 use serra_motion::link::{connect, HardwareLink, HostCommand, ToolOutputs};
 use serra_motion::scenario::Scenario;
 use serra_motion::sim::Truth;
 use serra_motion::RobotModel;
-use sim_common::Sim;
 
 /// Run `n` cycles at about the board's rate with a fixed command.
 fn run(
