@@ -1,7 +1,6 @@
 //! Helpers shared by the end-to-end tests that run `serra sim` (not a test
 //! itself; each test binary uses what it needs).
 #![allow(dead_code)]
-#![allow(dead_code)]
 
 use std::io::{BufRead, BufReader};
 use std::path::Path;

@@ -126,11 +126,20 @@ pub fn merge(views: &[View], p: &MergeParams) -> PlantMap {
         }
     }
     let gate = p.gate_factor * p.pot_radius_mm;
-    let clusters = cluster(&obs, gate);
-    let mut plants = Vec::new();
-    for c in clusters {
+    let mut clusters = cluster(&obs, gate);
+    let summary = |c: &Vec<usize>| {
         let members: Vec<&Obs> = c.iter().map(|&i| &obs[i]).collect();
-        plants.push(summarise(views, &members, p));
+        summarise(views, &members, p)
+    };
+    let mut plants: Vec<MappedPlant> = clusters.iter().map(summary).collect();
+    // Pots are solid: two plants whose rims would interpenetrate are one
+    // plant seen split (in one view, or placed apart by two views). Merge
+    // the closest such pair until none is left.
+    while let Some((i, j)) = overlapping_pair(&plants) {
+        let moved = clusters.remove(j);
+        clusters[i].extend(moved);
+        plants.remove(j);
+        plants[i] = summary(&clusters[i]);
     }
     // Reading order: along the belt (y), then across it (z).
     plants.sort_by(|a: &MappedPlant, b| {
@@ -144,6 +153,26 @@ pub fn merge(views: &[View], p: &MergeParams) -> PlantMap {
     }
     let empty_pots = merge_empty(views, p, &plants);
     PlantMap { plants, empty_pots }
+}
+
+/// Rims closer than this fraction of the sum of their radii cannot both be
+/// real pots (neighbours may touch, not interpenetrate).
+const MAX_RIM_OVERLAP: f64 = 0.85;
+
+/// The closest pair of plants whose pot rims interpenetrate, if any.
+fn overlapping_pair(plants: &[MappedPlant]) -> Option<(usize, usize)> {
+    let mut best: Option<(f64, usize, usize)> = None;
+    for i in 0..plants.len() {
+        for j in i + 1..plants.len() {
+            let (a, b) = (&plants[i], &plants[j]);
+            let d = (a.position.y - b.position.y).hypot(a.position.z - b.position.z);
+            let limit = MAX_RIM_OVERLAP * (a.pot_radius_mm + b.pot_radius_mm);
+            if d < limit && best.is_none_or(|(bd, _, _)| d < bd) {
+                best = Some((d, i, j));
+            }
+        }
+    }
+    best.map(|(_, i, j)| (i, j))
 }
 
 /// Single-linkage clusters within `gate` (mm), never two of one view.
