@@ -70,7 +70,7 @@ impl Pacer {
             self.samples += 1;
             self.sum_ms += p_ms;
             self.max_jitter_ms = self.max_jitter_ms.max(j);
-            if self.samples % 256 == 0 {
+            if self.samples.is_multiple_of(256) {
                 self.p99_cache = self.jitter_quantile_ms(0.99);
             }
         }
