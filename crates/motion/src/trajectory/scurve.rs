@@ -338,6 +338,10 @@ mod tests {
         fn duration_is_minimal_against_brute_force(l in limits(), d in 0.01f64..80.0) {
             let t = scurve_duration(d, &l);
             let bf = brute_force(d, &l, 60);
+            // Where the grid search finds no feasible profile at all (very
+            // short moves with extreme acceleration limits) there is nothing
+            // to compare against.
+            prop_assume!(bf.is_finite());
             // The grid can only be as good as or worse than the optimum.
             prop_assert!(t <= bf * (1.0 + 1e-9), "closed form {t} > brute force {bf}");
             prop_assert!(bf <= t * 1.01 + 1e-6, "brute force {bf} far above {t}: grid too coarse?");
