@@ -1,11 +1,12 @@
 #!/usr/bin/env bash
-# Install what a fresh Debian machine lacks to build and test serra:
+# Install what a fresh Debian machine lacks to build and test serra: a C++
+# compiler (the opencv crate builds C++ glue),
 # OpenCV's development files, clang/libclang (for the opencv crate's
 # binding generator), fontconfig/freetype (for plot labels) and a font.
 # Idempotent: packages already present are not touched.
 set -euo pipefail
 
-packages=(libopencv-dev clang libclang-dev pkg-config libfontconfig1-dev libfreetype-dev fonts-dejavu-core ca-certificates)
+packages=(g++ libopencv-dev clang libclang-dev pkg-config libfontconfig1-dev libfreetype-dev fonts-dejavu-core ca-certificates)
 missing=()
 for p in "${packages[@]}"; do
     if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then

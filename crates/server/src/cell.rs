@@ -65,7 +65,8 @@ pub enum JobError {
 pub enum JobEvent {
     /// A stage starts.
     Stage {
-        /// `homing`, `survey`, `mapping`, `planning`, `treating`, `parking`.
+        /// `survey` (homing happens in its first move), `mapping`,
+        /// `planning`, `treating`, `parking`.
         name: &'static str,
     },
     /// A survey frame was taken and searched.
