@@ -178,9 +178,13 @@ fn one_image(
     if let Some(m) = &mapper {
         // The beam from below the bench to well above the canopies.
         p.laser_beam_px = m.beam_segment(geo.rim_x - 150.0, geo.rim_x + 300.0);
+        m.apply_parallax(&mut p);
     }
     let same = det.as_ref().map(|d| {
-        d.params().pot_radius_px == p.pot_radius_px && d.params().laser_beam_px == p.laser_beam_px
+        d.params().pot_radius_px == p.pot_radius_px
+            && d.params().laser_beam_px == p.laser_beam_px
+            && d.params().canopy_parallax == p.canopy_parallax
+            && d.params().principal_point_px == p.principal_point_px
     });
     if same != Some(true) {
         match Detector::new(p) {

@@ -29,6 +29,7 @@ pub mod baseline;
 pub mod masks;
 pub mod measure;
 pub mod overlay;
+pub mod parallax;
 pub mod pot;
 pub mod segment;
 pub mod synthetic;
@@ -94,6 +95,19 @@ pub struct DetectParams {
     pub laser_beam_px: Option<([f64; 2], [f64; 2])>,
     /// Half-width of the band around the beam's image (px).
     pub laser_band_px: f64,
+    /// The principal point (u, v) px, origin at the top-left corner of the
+    /// frame; `None` takes the frame centre.
+    #[serde(default)]
+    pub principal_point_px: Option<[f64; 2]>,
+    /// Prior canopy parallax `k` (see [`parallax`]): the canopy's image
+    /// centre lies `(1 + k)` times as far from the principal point as the
+    /// stem. About `h / (Z - h)` for leaves at mean height `h` over a rim
+    /// at depth `Z` (65 mm over 660 mm: 0.11); 0 (none assumed) by default,
+    /// set from the camera model when it is known.
+    pub canopy_parallax: f64,
+    /// Estimate `k` per frame from the plants whose rim is fitted (at least
+    /// three), falling back to `canopy_parallax`.
+    pub estimate_parallax: bool,
 }
 
 impl Default for DetectParams {
@@ -109,6 +123,9 @@ impl Default for DetectParams {
             laser: true,
             laser_beam_px: None,
             laser_band_px: 8.0,
+            principal_point_px: None,
+            canopy_parallax: 0.0,
+            estimate_parallax: true,
         }
     }
 }
@@ -136,6 +153,20 @@ impl DetectParams {
                 field: "marker_spacing",
                 reason: format!("{} is outside (0.3, 5)", self.marker_spacing),
             });
+        }
+        if !(self.canopy_parallax.is_finite() && (0.0..1.0).contains(&self.canopy_parallax)) {
+            return Err(DetectError::Param {
+                field: "canopy_parallax",
+                reason: format!("{} is outside [0, 1)", self.canopy_parallax),
+            });
+        }
+        if let Some(q) = self.principal_point_px {
+            if !(q[0].is_finite() && q[1].is_finite()) {
+                return Err(DetectError::Param {
+                    field: "principal_point_px",
+                    reason: format!("{q:?} is not a finite point"),
+                });
+            }
         }
         Ok(())
     }
@@ -566,7 +597,6 @@ mod real_images {
     }
 
     #[test]
-    #[ignore = "known shortfall (issue 4 open): with the 33 px scale the detector finds 17 of 18; run with --ignored"]
     fn brassica_tray_has_18_plants_one_per_cell_with_a_scale() {
         // 60 mm cells at about 0.9 mm/px: a pot radius of 33 px.
         check_brassica(DetectParams {
@@ -597,7 +627,6 @@ mod real_images {
     }
 
     #[test]
-    #[ignore = "known shortfall (issue 4 open): the detector finds 14 of at least 15; run with --ignored"]
     fn arabidopsis_trays_have_at_least_15_plants_none_in_the_empty_cell() {
         check_arabidopsis(DetectParams::default());
         check_arabidopsis(DetectParams {

@@ -75,6 +75,7 @@ pub fn run(a: EvalArgs) -> anyhow::Result<ExitCode> {
         if let Ok(m) = BaseMapper::new(&gt.camera, &robot, gt.pose.commands, size, rim_x) {
             p.pot_radius_px = m.pixels_for_mm(0.5 * a.pot_diameter_mm);
             p.laser_beam_px = m.beam_segment(gt.bench_x - 40.0, gt.bench_x + 400.0);
+            m.apply_parallax(&mut p);
         }
         let mut det = Detector::new(p).map_err(|e| input_error(e.to_string()))?;
         let off = gt

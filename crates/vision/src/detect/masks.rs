@@ -89,6 +89,22 @@ pub fn excess_green(bgr: &Mat) -> Result<Mat, DetectError> {
     Ok(e8)
 }
 
+/// Greenness from CIELAB a*: `128 + 4 (128 - a)` saturated to 8 bits (a
+/// neutral pixel is 128, a leaf about 190-255).
+pub fn greenness(bgr: &Mat) -> Result<Mat, DetectError> {
+    let mut lab = Mat::default();
+    imgproc::cvt_color(bgr, &mut lab, imgproc::COLOR_BGR2Lab, 0)?;
+    let mut ch = Vector::<Mat>::new();
+    core::split(&lab, &mut ch)?;
+    let a = ch.get(1)?;
+    let mut g = Mat::default();
+    a.convert_to(&mut g, CV_8U, -4.0, 640.0)?;
+    Ok(g)
+}
+
+/// The lowest greenness threshold: a* at least 6 units toward green.
+const GREENNESS_FLOOR: f64 = 152.0;
+
 /// Otsu's threshold over the histogram bins at or above `from` (the
 /// greenish pixels only: blue mats, black pots and shadows below `from`
 /// would otherwise split off first and leave bench and soil with the
@@ -128,8 +144,23 @@ pub fn compute(small: &Mat, p: &DetectParams) -> Result<Masks, DetectError> {
     let otsu = otsu_above(e8.data_bytes()?, exg_to_u8(0.0).round() as usize);
     let otsu_exg = (otsu - EXG_BETA) / EXG_ALPHA;
     let t = otsu_exg.clamp(p.exg_band.0, p.exg_band.1);
+    // Excess green finds green; CIELAB a* tells leaf green from the dull
+    // greens of mesh benches, green mats and shadows, whose chromaticity
+    // is as green but whose a* is not: both must agree.
+    let mut by_exg = Mat::default();
+    imgproc::threshold(
+        &e8,
+        &mut by_exg,
+        exg_to_u8(p.exg_band.0),
+        255.0,
+        imgproc::THRESH_BINARY,
+    )?;
+    let g8 = greenness(small)?;
+    let g_otsu = otsu_above(g8.data_bytes()?, 0).max(GREENNESS_FLOOR);
+    let mut by_a = Mat::default();
+    imgproc::threshold(&g8, &mut by_a, g_otsu, 255.0, imgproc::THRESH_BINARY)?;
     let mut leaf = Mat::default();
-    imgproc::threshold(&e8, &mut leaf, exg_to_u8(t), 255.0, imgproc::THRESH_BINARY)?;
+    core::bitwise_and(&by_exg, &by_a, &mut leaf, &core::no_array())?;
     let leaf = morph(&leaf, imgproc::MORPH_OPEN, 1)?;
 
     let flower_raw = flower_colours(small)?;

@@ -6,8 +6,8 @@ use opencv::imgproc;
 use opencv::prelude::*;
 
 use super::masks::Masks;
-use super::pot;
 use super::segment::Segmentation;
+use super::{parallax, pot};
 use super::{DetectError, DetectParams, PlantDetection};
 
 /// Angular sectors used for the canopy extent and the free directions.
@@ -72,21 +72,57 @@ pub fn measure_all(
     }
     let min_area = p.min_canopy_fraction * std::f64::consts::PI * r * r;
     let to_full = |x: f64, y: f64| [(x + 0.5) * sx - 0.5, (y + 0.5) * sy - 0.5];
-    let mut out = Vec::new();
-    for (k, seed) in seg.seeds.iter().enumerate() {
-        let a = &acc[k];
-        if a.area < min_area {
-            continue;
+    let kept: Vec<usize> = (0..n).filter(|&k| acc[k].area >= min_area).collect();
+    // The canopy's own centre near the density peak (full-res px), then the
+    // stem point behind it (see `parallax`), refined from the rim.
+    let mut raw = Vec::with_capacity(kept.len());
+    for &k in &kept {
+        let (px, py) = weighted_peak(&seg.density, seg.seeds[k].peak, 0.6 * r, w, h)?;
+        raw.push(to_full(px, py));
+    }
+    // Internal pixel convention: pixel centres at integers.
+    let pp = p
+        .principal_point_px
+        .map(|q| [q[0] - 0.5, q[1] - 0.5])
+        .unwrap_or([
+            0.5 * f64::from(bgr.cols()) - 0.5,
+            0.5 * f64::from(bgr.rows()) - 0.5,
+        ]);
+    let min_radial = 4.0 * r * s;
+    let mut rims = Vec::with_capacity(kept.len());
+    let mut samples = Vec::new();
+    for c in &raw {
+        let guess = parallax::toward_stem(*c, pp, p.canopy_parallax);
+        let rim = pot::refine_centre(bgr, m, guess, r * s, (sx, sy))?;
+        if let Some(f) = &rim {
+            samples.extend(parallax::sample(*c, f.center, pp, min_radial));
         }
+        rims.push(rim);
+    }
+    // The frame's own parallax from the fitted rims; plants without a rim
+    // get a second try from the better guess.
+    let k_frame = if p.estimate_parallax {
+        parallax::estimate(&samples, 3).unwrap_or(p.canopy_parallax)
+    } else {
+        p.canopy_parallax
+    };
+    if (k_frame - p.canopy_parallax).abs() > 1e-3 {
+        for (i, c) in raw.iter().enumerate() {
+            if rims[i].is_none() {
+                let guess = parallax::toward_stem(*c, pp, k_frame);
+                rims[i] = pot::refine_centre(bgr, m, guess, r * s, (sx, sy))?;
+            }
+        }
+    }
+    let mut out = Vec::new();
+    for (i, &k) in kept.iter().enumerate() {
+        let a = &acc[k];
+        let seed = &seg.seeds[k];
         let label = seed.label;
         let (ccx, ccy) = (a.sx / a.area, a.sy / a.area);
-        // Stem point estimate: the density-weighted centre near the peak.
-        let (px, py) = weighted_peak(&seg.density, seed.peak, 0.6 * r, w, h)?;
-        let guess = to_full(px, py);
-        let rim = pot::refine_centre(bgr, m, guess, r * s, (sx, sy))?;
-        let (center, pot_r) = match rim {
+        let (center, pot_r) = match rims[i] {
             Some(c) => (c.center, Some(c.radius)),
-            None => (guess, None),
+            None => (parallax::toward_stem(raw[i], pp, k_frame), None),
         };
         let (cwx, cwy) = ((center[0] + 0.5) / sx - 0.5, (center[1] + 0.5) / sy - 0.5);
         // Canopy extent per sector from the stem point.

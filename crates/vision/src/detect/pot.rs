@@ -52,7 +52,7 @@ fn fit_rim(
     min_octants: u32,
 ) -> Result<Option<Rim>, DetectError> {
     let (w, h) = (bgr.cols(), bgr.rows());
-    let reach = 1.35 * r + 2.0;
+    let reach = 1.95 * r + 2.0;
     let x0 = ((guess[0] - reach).floor() as i32).clamp(0, w - 1);
     let y0 = ((guess[1] - reach).floor() as i32).clamp(0, h - 1);
     let x1 = ((guess[0] + reach).ceil() as i32).clamp(0, w - 1);
@@ -111,21 +111,17 @@ fn fit_rim(
         )),
         None => None,
     };
-    let mut pts: Vec<(f64, f64)> = Vec::new();
+    // Edge pixels off the canopy, with their unit gradient.
+    let mut edge_pts: Vec<(f64, f64, f64, f64)> = Vec::new();
     for (i, v) in e.iter().enumerate() {
         if *v == 0 {
             continue;
         }
         let (lx, ly) = (i % rw, i / rw);
         let (u, vv) = ((lx as i32 + x0) as f64, (ly as i32 + y0) as f64);
-        let (dx, dy) = (u - guess[0], vv - guess[1]);
-        let d = dx.hypot(dy);
-        if d < 0.65 * r || d > 1.35 * r {
-            continue;
-        }
         let (g0, g1) = (f64::from(gxs[i]), f64::from(gys[i]));
         let gn = g0.hypot(g1);
-        if gn < 1.0 || (g0 * dx + g1 * dy).abs() < 0.85 * gn * d {
+        if gn < 1.0 {
             continue;
         }
         if let Some((c, cw, ch)) = canopy {
@@ -141,12 +137,27 @@ fn fit_rim(
                 continue;
             }
         }
+        edge_pts.push((u, vv, g0 / gn, g1 / gn));
+    }
+    // A first circle by gradient voting near the guess, so that a guess a
+    // third of a radius off still finds its rim; the robust fit follows.
+    let (seed, seed_r) = vote(&edge_pts, guess, r).unwrap_or((guess, r));
+    let mut pts: Vec<(f64, f64)> = Vec::new();
+    for &(u, vv, g0, g1) in &edge_pts {
+        let (dx, dy) = (u - seed[0], vv - seed[1]);
+        let d = dx.hypot(dy);
+        if d < 0.8 * seed_r || d > 1.2 * seed_r {
+            continue;
+        }
+        if (g0 * dx + g1 * dy).abs() < 0.85 * d {
+            continue;
+        }
         pts.push((u, vv));
     }
     if pts.len() < 12 {
         return Ok(None);
     }
-    let mut c = (guess[0], guess[1], r);
+    let mut c = (seed[0], seed[1], seed_r);
     let mut weights = vec![1.0f64; pts.len()];
     for it in 0..8 {
         let scale = if it < 2 {
@@ -195,6 +206,92 @@ fn fit_rim(
         coverage,
         support,
     }))
+}
+
+/// Circle by gradient voting: each edge point votes along its gradient (both
+/// senses) for centres at radii 0.65..1.35 `r`, within 0.6 `r` of `guess`;
+/// votes are weighted by 1 / radius so that circles of every size score
+/// alike. The radius is then the mode of the distances of the edge points
+/// whose gradient points along the radius. `None` when nothing votes.
+fn vote(pts: &[(f64, f64, f64, f64)], guess: [f64; 2], r: f64) -> Option<([f64; 2], f64)> {
+    let reach = 0.6 * r;
+    let n = (2.0 * reach).ceil() as usize + 1;
+    if pts.is_empty() || n < 3 {
+        return None;
+    }
+    let (ox, oy) = (guess[0] - reach, guess[1] - reach);
+    let mut acc = vec![0.0f32; n * n];
+    let (r_lo, r_hi) = ((0.65 * r).floor() as i32, (1.35 * r).ceil() as i32);
+    for &(u, v, g0, g1) in pts {
+        for rho in r_lo.max(1)..=r_hi {
+            let rho = f64::from(rho);
+            let w = (1.0 / rho) as f32;
+            for sgn in [-1.0, 1.0] {
+                let (cx, cy) = (u + sgn * rho * g0 - ox, v + sgn * rho * g1 - oy);
+                if cx < 0.0 || cy < 0.0 {
+                    continue;
+                }
+                let (ix, iy) = (cx.round() as usize, cy.round() as usize);
+                if ix < n && iy < n {
+                    acc[iy * n + ix] += w;
+                }
+            }
+        }
+    }
+    // 3x3 box smoothing, then the best cell inside the search disc.
+    let mut best = (0.0f32, 0usize, 0usize);
+    for iy in 1..n - 1 {
+        for ix in 1..n - 1 {
+            let (dx, dy) = (ix as f64 - reach, iy as f64 - reach);
+            if dx.hypot(dy) > reach {
+                continue;
+            }
+            let mut sum = 0.0;
+            for jy in iy - 1..=iy + 1 {
+                for jx in ix - 1..=ix + 1 {
+                    sum += acc[jy * n + jx];
+                }
+            }
+            if sum > best.0 {
+                best = (sum, ix, iy);
+            }
+        }
+    }
+    if best.0 <= 0.0 {
+        return None;
+    }
+    let c = [ox + best.1 as f64, oy + best.2 as f64];
+    let bins = (r_hi - r_lo + 1).max(1) as usize;
+    let mut hist = vec![0.0f64; bins];
+    for &(u, v, g0, g1) in pts {
+        let (dx, dy) = (u - c[0], v - c[1]);
+        let d = dx.hypot(dy);
+        if d <= 0.0 || (g0 * dx + g1 * dy).abs() < 0.85 * d {
+            continue;
+        }
+        let b = d.round() as i32 - r_lo;
+        if (0..bins as i32).contains(&b) {
+            hist[b as usize] += 1.0 / d;
+        }
+    }
+    let smooth = |i: usize| {
+        let at = |j: isize| {
+            if j < 0 || j as usize >= bins {
+                0.0
+            } else {
+                hist[j as usize]
+            }
+        };
+        let i = i as isize;
+        at(i - 1) + 2.0 * at(i) + at(i + 1)
+    };
+    let (bi, bv) = (0..bins)
+        .map(|i| (i, smooth(i)))
+        .fold((0, 0.0), |b, x| if x.1 > b.1 { x } else { b });
+    if bv <= 0.0 {
+        return None;
+    }
+    Some((c, f64::from(r_lo) + bi as f64))
 }
 
 /// Weighted algebraic (Kasa) circle fit: `x^2 + y^2 + D x + E y + F = 0`.
