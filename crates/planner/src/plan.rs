@@ -16,6 +16,7 @@
 use serde::{Deserialize, Serialize};
 use serra_motion::kinematics::Position;
 use serra_motion::robot::RobotModel;
+use serra_motion::Tool;
 use serra_vision::camera_model::CameraModel;
 use serra_vision::plant_map::PlantMap;
 
@@ -268,43 +269,81 @@ struct Feasible {
     dose: Option<Dose>,
 }
 
-/// Make the plan.
-pub fn plan(input: &PlanInput<'_>) -> Result<Plan, PlanError> {
+/// What both [`plan`] and [`with_tour_costs`] set up before the search:
+/// the tool, the move timer, the obstacles, and from them the cell.
+struct Setup<'a> {
+    input: &'a PlanInput<'a>,
+    tool: Tool,
+    own_timer: TrajectoryTimer,
+    clearance: Clearance,
+}
+
+impl<'a> Setup<'a> {
+    fn new(input: &'a PlanInput<'a>) -> Result<Self, PlanError> {
+        let p = input.params;
+        let tool = input
+            .robot
+            .tool(input.task.tool_name())
+            .map_err(|e| PlanError::Tool(e.to_string()))?;
+        Ok(Self {
+            input,
+            tool,
+            own_timer: TrajectoryTimer {
+                limits: p.limits.motion_limits(),
+            },
+            clearance: Clearance::new(
+                &input.map.plants,
+                p.clearance.margin_mm,
+                p.clearance.pot_margin_mm,
+            ),
+        })
+    }
+
+    fn timer(&self) -> &dyn MoveTimer {
+        self.input.timer.unwrap_or(&self.own_timer)
+    }
+
+    fn cell(&self) -> Cell<'_> {
+        Cell {
+            robot: self.input.robot,
+            tool: self.tool.offset,
+            timer: self.timer(),
+            clearance: &self.clearance,
+        }
+    }
+}
+
+/// The start of the search: home's waypoint and column, the feasible
+/// plants and the skipped ones, the tour costs over home + the plants'
+/// best candidates, the serpentine, and the construction the search starts
+/// from (the cheaper of nearest neighbour and serpentine) with its name.
+struct Start<'c> {
+    home: Waypoint,
+    home_col: Column,
+    feasible: Vec<Feasible>,
+    skipped: Vec<Skipped>,
+    costs: CellCosts<'c>,
+    serp: Vec<usize>,
+    start: Vec<usize>,
+    name: &'static str,
+}
+
+fn start<'c>(cell: &'c Cell<'c>, input: &PlanInput<'_>) -> Result<Start<'c>, PlanError> {
     let p = input.params;
-    let tool = input
-        .robot
-        .tool(input.task.tool_name())
-        .map_err(|e| PlanError::Tool(e.to_string()))?;
-    let own_timer = TrajectoryTimer {
-        limits: p.limits.motion_limits(),
-    };
-    let timer: &dyn MoveTimer = input.timer.unwrap_or(&own_timer);
-    let clearance = Clearance::new(
-        &input.map.plants,
-        p.clearance.margin_mm,
-        p.clearance.pot_margin_mm,
-    );
-    let cell = Cell {
-        robot: input.robot,
-        tool: tool.offset,
-        timer,
-        clearance: &clearance,
-    };
-    let home = home_waypoint(&cell, p)?;
+    let home = home_waypoint(cell, p)?;
     let home_col = Column {
         at: Yz::new(home.position.y, home.position.z),
         u: [home.commands[0], home.commands[1]],
         low_x: home.position.x,
     };
     let t0 = std::time::Instant::now();
-    let (feasible, skipped) = candidates_for(&cell, input);
+    let (feasible, skipped) = candidates_for(cell, input);
     tracing::debug!(ms = t0.elapsed().as_millis() as u64, "candidates");
     // Tour over home + plants, on each plant's best candidate.
     let mut cols = vec![home_col];
     cols.extend(feasible.iter().map(|f| f.candidates[0].column()));
-    let costs = CellCosts::new(&cell, cols, p.order.neighbours);
-    let row_pitch = row_pitch(input.map, &feasible);
-    let serp = order::serpentine(&costs, row_pitch);
+    let costs = CellCosts::new(cell, cols, p.order.neighbours);
+    let serp = order::serpentine(&costs, row_pitch(input.map, &feasible));
     let nn = order::nearest_neighbour(&costs);
     let (start, name) = if order::tour_cost(&costs, &nn) <= order::tour_cost(&costs, &serp) {
         (nn, "nearest_neighbour")
@@ -312,6 +351,36 @@ pub fn plan(input: &PlanInput<'_>) -> Result<Plan, PlanError> {
         (serp.clone(), "serpentine")
     };
     tracing::debug!(ms = t0.elapsed().as_millis() as u64, "construction");
+    Ok(Start {
+        home,
+        home_col,
+        feasible,
+        skipped,
+        costs,
+        serp,
+        start,
+        name,
+    })
+}
+
+/// Make the plan.
+pub fn plan(input: &PlanInput<'_>) -> Result<Plan, PlanError> {
+    let p = input.params;
+    let setup = Setup::new(input)?;
+    let tool = &setup.tool;
+    let timer = setup.timer();
+    let cell = setup.cell();
+    let t0 = std::time::Instant::now();
+    let Start {
+        home,
+        home_col,
+        feasible,
+        skipped,
+        costs,
+        serp,
+        start,
+        name,
+    } = start(&cell, input)?;
     let (tour, mut stats) = order::optimise(
         &costs,
         start,
@@ -493,45 +562,10 @@ pub fn with_tour_costs<R>(
     input: &PlanInput<'_>,
     f: impl FnOnce(&dyn Costs, Vec<usize>) -> R,
 ) -> Result<R, PlanError> {
-    let p = input.params;
-    let tool = input
-        .robot
-        .tool(input.task.tool_name())
-        .map_err(|e| PlanError::Tool(e.to_string()))?;
-    let own_timer = TrajectoryTimer {
-        limits: p.limits.motion_limits(),
-    };
-    let timer: &dyn MoveTimer = input.timer.unwrap_or(&own_timer);
-    let clearance = Clearance::new(
-        &input.map.plants,
-        p.clearance.margin_mm,
-        p.clearance.pot_margin_mm,
-    );
-    let cell = Cell {
-        robot: input.robot,
-        tool: tool.offset,
-        timer,
-        clearance: &clearance,
-    };
-    let home = home_waypoint(&cell, p)?;
-    let home_col = Column {
-        at: Yz::new(home.position.y, home.position.z),
-        u: [home.commands[0], home.commands[1]],
-        low_x: home.position.x,
-    };
-    let (feasible, _) = candidates_for(&cell, input);
-
-    let mut cols = vec![home_col];
-    cols.extend(feasible.iter().map(|f| f.candidates[0].column()));
-    let costs = CellCosts::new(&cell, cols, p.order.neighbours);
-    let serp = order::serpentine(&costs, row_pitch(input.map, &feasible));
-    let nn = order::nearest_neighbour(&costs);
-    let start = if order::tour_cost(&costs, &nn) <= order::tour_cost(&costs, &serp) {
-        nn
-    } else {
-        serp
-    };
-    Ok(f(&costs, start))
+    let setup = Setup::new(input)?;
+    let cell = setup.cell();
+    let s = start(&cell, input)?;
+    Ok(f(&s.costs, s.start))
 }
 
 /// The serpentine's row pitch: the median stem spacing along the belt, or
