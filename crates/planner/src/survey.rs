@@ -21,7 +21,7 @@ use serra_motion::kinematics::Position;
 use serra_motion::robot::RobotModel;
 use serra_vision::camera_model::{CameraModel, CameraView};
 
-use crate::clearance::Yz;
+use crate::clearance::{FastMap, Yz};
 use crate::params::{PalletParams, SurveyParams};
 use crate::timer::MoveTimer;
 
@@ -117,13 +117,39 @@ pub fn plan_survey(
         .collect();
     // Only views whose centre is within a footprint diagonal can see a sample.
     let reach = step * 2.0;
-    let near = |pose: &SurveyPose, p: Yz| (pose.centre.y - p.y).hypot(pose.centre.z - p.z) < reach;
+    let near =
+        |pose: &SurveyPose, p: Yz| Yz::new(pose.centre.y, pose.centre.z).dist2(p) < reach * reach;
+    // The lattice poses in buckets of `reach`: a sample can only be seen
+    // from the 3 x 3 buckets around its own.
+    let bucket = |p: Yz| {
+        (
+            ((p.y - y0) / reach).floor() as i64,
+            ((p.z - z0) / reach).floor() as i64,
+        )
+    };
+    let mut buckets: FastMap<(i64, i64), Vec<(usize, usize)>> = FastMap::default();
+    for (r, row) in rows.iter().enumerate() {
+        for (k, (pose, _)) in row.iter().enumerate() {
+            buckets
+                .entry(bucket(Yz::new(pose.centre.y, pose.centre.z)))
+                .or_default()
+                .push((r, k));
+        }
+    }
     let mut covered: Vec<bool> = samples
         .iter()
         .map(|p| {
-            rows.iter()
-                .flatten()
-                .any(|(pose, v)| near(pose, *p) && in_core(v, *p))
+            let (by, bz) = bucket(*p);
+            (by - 1..=by + 1).any(|gy| {
+                (bz - 1..=bz + 1).any(|gz| {
+                    buckets.get(&(gy, gz)).is_some_and(|v| {
+                        v.iter().any(|&(r, k)| {
+                            let (pose, view) = &rows[r][k];
+                            near(pose, *p) && in_core(view, *p)
+                        })
+                    })
+                })
+            })
         })
         .collect();
     // Repair: a pose on the first uncovered sample, while it helps.
