@@ -416,7 +416,9 @@ mod tests {
 
     /// Random plants (some far apart, so the grid coarsens), and segments
     /// and points anywhere around them, also outside the grid.
-    fn scatter() -> impl Strategy<Value = (Vec<MappedPlant>, Vec<(f64, f64, f64, f64)>)> {
+    type Scene = (Vec<MappedPlant>, Vec<(f64, f64, f64, f64)>);
+
+    fn scatter() -> impl Strategy<Value = Scene> {
         (
             prop::collection::vec(
                 (
