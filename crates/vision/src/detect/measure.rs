@@ -10,6 +10,11 @@ use super::segment::Segmentation;
 use super::{parallax, pot};
 use super::{DetectError, DetectParams, PlantDetection};
 
+/// Working pixels at the frame's edge where the mask's morphology (zero
+/// outside the frame) may have eaten the canopy: a region this close to the
+/// edge is cut by it.
+const EDGE: usize = 2;
+
 /// Angular sectors used for the canopy extent and the free directions.
 pub const SECTORS: usize = 72;
 
@@ -65,7 +70,7 @@ pub fn measure_all(
             a.y0 = a.y0.min(y as i32);
             a.x1 = a.x1.max(x as i32);
             a.y1 = a.y1.max(y as i32);
-            if x == 0 || y == 0 || x + 1 == w || y + 1 == h {
+            if x <= EDGE || y <= EDGE || x + 1 + EDGE >= w || y + 1 + EDGE >= h {
                 a.border = true;
             }
         }

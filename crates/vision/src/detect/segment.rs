@@ -39,16 +39,17 @@ pub struct Segmentation {
     pub seeds: Vec<Seed>,
 }
 
-/// Split the canopy into plants. `r` is the expected pot radius (working px).
-pub fn split(m: &Masks, r: f64, p: &DetectParams) -> Result<Segmentation, DetectError> {
-    let (w, h) = (m.canopy.cols(), m.canopy.rows());
+/// Canopy density: the canopy mask (flowers weighted extra) blurred with
+/// three box passes (about a Gaussian of sigma `sigma_frac` pot radii `r`),
+/// mirrored at the frame's edges so that a canopy cut by the edge keeps its
+/// peak near the edge.
+pub fn density(m: &Masks, r: f64, sigma_frac: f64, p: &DetectParams) -> Result<Mat, DetectError> {
     let mut f = Mat::default();
     m.canopy.convert_to(&mut f, CV_32F, 1.0 / 255.0, 0.0)?;
-    let sigma = (0.55 * r).max(1.5);
-    // Three box blurs approximate the Gaussian at a cost independent of
-    // sigma: each pass of width b adds (b^2 - 1) / 12 to the variance.
+    let sigma = (sigma_frac * r).max(1.5);
+    // Three box passes of width b approximate a Gaussian of sigma
+    // sqrt(3 (b^2 - 1) / 12) = sqrt((b^2 - 1) / 4).
     let b = (((4.0 * sigma * sigma + 1.0).sqrt().round() as i32) | 1).max(3);
-    // Flowers rise from the stem: they weigh extra in the density.
     let mut fl = Mat::default();
     m.flower
         .convert_to(&mut fl, CV_32F, p.flower_weight / 255.0, 0.0)?;
@@ -61,16 +62,29 @@ pub fn split(m: &Masks, r: f64, p: &DetectParams) -> Result<Segmentation, Detect
             &mut next,
             Size::new(b, b),
             Point::new(-1, -1),
-            core::BORDER_CONSTANT,
+            core::BORDER_REFLECT,
         )?;
         density = next;
     }
-    // Local maxima within the spacing radius (a square window: separable).
-    let spacing = p.marker_spacing * r;
+    Ok(density)
+}
+
+/// Local maxima of the density above the floor that a plant of the
+/// smallest canopy area would reach, thinned greedily (strongest first) to
+/// a spacing of `spacing` px: `(density, x, y)`, strongest first.
+pub fn peaks(
+    density: &Mat,
+    r: f64,
+    sigma_frac: f64,
+    spacing: f64,
+    p: &DetectParams,
+) -> Result<Vec<(f64, f64, f64)>, DetectError> {
+    let (w, h) = (density.cols(), density.rows());
+    let sigma = (sigma_frac * r).max(1.5);
     let half = (spacing * 0.5).max(1.0) as i32;
     let mut dil = Mat::default();
     imgproc::dilate(
-        &density,
+        density,
         &mut dil,
         &Mat::ones(2 * half + 1, 2 * half + 1, core::CV_8U)?.to_mat()?,
         Point::new(-1, -1),
@@ -80,8 +94,7 @@ pub fn split(m: &Masks, r: f64, p: &DetectParams) -> Result<Segmentation, Detect
     )?;
     let dens = density.data_typed::<f32>()?;
     let dmax = dil.data_typed::<f32>()?;
-    // Smallest density that can be a plant: a canopy of the minimum area
-    // centred on the window.
+    // The density a disc of the smallest canopy area reaches at its centre.
     let min_area = p.min_canopy_fraction * std::f64::consts::PI * r * r;
     let a_min = min_area / std::f64::consts::PI;
     let floor = (1.0 - (-a_min / (2.0 * sigma * sigma)).exp()) * 0.5;
@@ -96,16 +109,34 @@ pub fn split(m: &Masks, r: f64, p: &DetectParams) -> Result<Segmentation, Detect
         }
     }
     cands.sort_by(|a, b| b.0.total_cmp(&a.0));
-    let mut peaks: Vec<(f64, f64, f64)> = Vec::new();
+    let mut out: Vec<(f64, f64, f64)> = Vec::new();
     for c in cands {
-        if peaks
-            .iter()
-            .all(|q| (q.1 - c.1).hypot(q.2 - c.2) >= spacing)
-        {
-            peaks.push(c);
+        if out.iter().all(|q| (q.1 - c.1).hypot(q.2 - c.2) >= spacing) {
+            out.push(c);
         }
     }
-    // Watershed markers: background where there is no canopy within reach.
+    Ok(out)
+}
+
+/// Split the canopy mask at working resolution; `r` is the expected pot
+/// radius (working px): density peaks at sigma 0.55 `r` spaced by
+/// `marker_spacing` `r`, then the seeded watershed.
+pub fn split(m: &Masks, r: f64, p: &DetectParams) -> Result<Segmentation, DetectError> {
+    let density = density(m, r, 0.55, p)?;
+    let peaks = peaks(&density, r, 0.55, p.marker_spacing * r, p)?;
+    watershed(m, density, r, &peaks)
+}
+
+/// The seeded watershed of the canopy from the given seeds
+/// `(density, x, y)` (working px): background is everything farther than
+/// half a pot radius from the canopy.
+pub fn watershed(
+    m: &Masks,
+    density: Mat,
+    r: f64,
+    peaks: &[(f64, f64, f64)],
+) -> Result<Segmentation, DetectError> {
+    let (w, h) = (m.canopy.cols(), m.canopy.rows());
     let mut markers = Mat::new_size_with_default(Size::new(w, h), CV_32S, Scalar::all(0.0))?;
     let mut far = Mat::default();
     imgproc::dilate(
@@ -131,7 +162,7 @@ pub fn split(m: &Masks, r: f64, p: &DetectParams) -> Result<Segmentation, Detect
         let label = k as i32 + 2;
         imgproc::circle(
             &mut markers,
-            Point::new(x as i32, y as i32),
+            Point::new(x.round() as i32, y.round() as i32),
             (0.15 * r).max(1.0) as i32,
             Scalar::all(f64::from(label)),
             -1,
@@ -140,7 +171,10 @@ pub fn split(m: &Masks, r: f64, p: &DetectParams) -> Result<Segmentation, Detect
         )?;
         seeds.push(Seed {
             label,
-            peak: (x, y),
+            peak: (
+                x.clamp(0.0, f64::from(w - 1)),
+                y.clamp(0.0, f64::from(h - 1)),
+            ),
             density: d,
         });
     }
