@@ -41,6 +41,8 @@ pub trait Costs {
     fn cost(&self, a: usize, b: usize) -> f64;
     /// The nearest nodes of `a` by cost, ascending.
     fn neighbours(&self, a: usize) -> &[u32];
+    /// The costs from `a` to its [`Costs::neighbours`], in the same order.
+    fn neighbour_costs(&self, a: usize) -> &[f64];
     /// Where node `a` stands (for the geometric fall-back and the serpentine).
     fn point(&self, a: usize) -> Yz;
 }
@@ -53,6 +55,7 @@ pub struct DenseCosts {
     /// Node positions.
     pub points: Vec<Yz>,
     nb: Vec<Vec<u32>>,
+    nbc: Vec<Vec<f64>>,
 }
 
 impl DenseCosts {
@@ -66,8 +69,13 @@ impl DenseCosts {
                 v.truncate(k);
                 v
             })
+            .collect::<Vec<Vec<u32>>>();
+        let nbc = nb
+            .iter()
+            .enumerate()
+            .map(|(a, v)| v.iter().map(|&b| m[a][b as usize]).collect())
             .collect();
-        Self { m, points, nb }
+        Self { m, points, nb, nbc }
     }
 }
 
@@ -80,6 +88,9 @@ impl Costs for DenseCosts {
     }
     fn neighbours(&self, a: usize) -> &[u32] {
         &self.nb[a]
+    }
+    fn neighbour_costs(&self, a: usize) -> &[f64] {
+        &self.nbc[a]
     }
     fn point(&self, a: usize) -> Yz {
         self.points[a]
@@ -112,9 +123,10 @@ pub fn nearest_neighbour(c: &dyn Costs) -> Vec<usize> {
         let next = c
             .neighbours(cur)
             .iter()
-            .map(|&b| b as usize)
-            .filter(|&b| !used[b])
-            .min_by(|&x, &y| c.cost(cur, x).total_cmp(&c.cost(cur, y)));
+            .zip(c.neighbour_costs(cur))
+            .filter(|(&b, _)| !used[b as usize])
+            .min_by(|x, y| x.1.total_cmp(y.1))
+            .map(|(&b, _)| b as usize);
         let next = match next {
             Some(b) => b,
             None => {
@@ -198,8 +210,24 @@ struct Tour<'a> {
     c: &'a dyn Costs,
     t: Vec<usize>,
     pos: Vec<usize>,
+    /// Edge costs by position: `e[i]` is the cost of `t[i]`-`t[i + 1]`
+    /// (the last one closes the tour), kept up to date by every move, so
+    /// the search looks tour edges up in an array.
+    e: Vec<f64>,
     /// Running cost of the tour, updated by every move.
     cost: f64,
+    /// The moves since [`Tour::begin`], to take back a rejected kick.
+    journal: Vec<Move>,
+    journaling: bool,
+}
+
+/// One change of the tour array, as recorded for undoing.
+#[derive(Debug, Clone, Copy)]
+enum Move {
+    /// [`Tour::reverse`]`(i, j)`.
+    Reverse(usize, usize),
+    /// [`Tour::move_segment`]`(s, e, q, rev)`.
+    Segment(usize, usize, usize, bool),
 }
 
 const EPS: f64 = 1e-9;
@@ -210,8 +238,18 @@ impl<'a> Tour<'a> {
         for (i, &a) in t.iter().enumerate() {
             pos[a] = i;
         }
-        let cost = tour_cost(c, &t);
-        Self { c, t, pos, cost }
+        let m = t.len();
+        let e: Vec<f64> = (0..m).map(|i| c.cost(t[i], t[(i + 1) % m])).collect();
+        let cost = e.iter().sum();
+        Self {
+            c,
+            t,
+            pos,
+            e,
+            cost,
+            journal: Vec::new(),
+            journaling: false,
+        }
     }
     fn m(&self) -> usize {
         self.t.len()
@@ -225,6 +263,15 @@ impl<'a> Tour<'a> {
     fn pred(&self, a: usize) -> usize {
         self.t[(self.pos[a] + self.m() - 1) % self.m()]
     }
+    /// Cost of the edge from position `i` to the next one.
+    fn edge(&self, i: usize) -> f64 {
+        self.e[i % self.m()]
+    }
+    /// Recompute the edge from position `i`.
+    fn set_edge(&mut self, i: usize) {
+        let i = i % self.m();
+        self.e[i] = self.c.cost(self.t[i], self.at(i + 1));
+    }
     fn reindex(&mut self, lo: usize, hi: usize) {
         for i in lo..=hi {
             self.pos[self.t[i]] = i;
@@ -233,7 +280,37 @@ impl<'a> Tour<'a> {
     /// Reverse positions i..=j (1 <= i <= j < m).
     fn reverse(&mut self, i: usize, j: usize) {
         self.t[i..=j].reverse();
+        self.e[i..j].reverse();
+        self.set_edge(i - 1);
+        self.set_edge(j);
         self.reindex(i, j);
+        if self.journaling {
+            self.journal.push(Move::Reverse(i, j));
+        }
+    }
+
+    /// Start recording moves (for [`Tour::undo`]).
+    fn begin(&mut self) {
+        self.journal.clear();
+        self.journaling = true;
+    }
+
+    /// Take back every move since [`Tour::begin`] and stop recording.
+    fn undo(&mut self) {
+        self.journaling = false;
+        while let Some(mv) = self.journal.pop() {
+            match mv {
+                Move::Reverse(i, j) => self.reverse(i, j),
+                Move::Segment(s, e, q, rev) => {
+                    let len = e - s + 1;
+                    if q > e {
+                        self.move_segment(q + 1 - len, q, s - 1, rev);
+                    } else {
+                        self.move_segment(q + 1, q + len, e, rev);
+                    }
+                }
+            }
+        }
     }
 
     /// Try 2-opt and Or-opt moves at node `a`; apply the first improving
@@ -244,12 +321,13 @@ impl<'a> Tour<'a> {
         if m < 4 {
             return None;
         }
+        let (nbs, nbc) = (c.neighbours(a), c.neighbour_costs(a));
+        let pa = self.pos[a];
         // 2-opt, successor side: edges (a, succ a), (b, succ b) -> (a, b), (succ a, succ b).
         let sa = self.succ(a);
-        let d_a = c.cost(a, sa);
-        for &b in c.neighbours(a) {
+        let d_a = self.edge(pa);
+        for (&b, &g) in nbs.iter().zip(nbc) {
             let b = b as usize;
-            let g = c.cost(a, b);
             if g >= d_a {
                 break;
             }
@@ -257,9 +335,9 @@ impl<'a> Tour<'a> {
             if b == sa || sb == a {
                 continue;
             }
-            let delta = g + c.cost(sa, sb) - d_a - c.cost(b, sb);
+            let delta = g + c.cost(sa, sb) - d_a - self.edge(self.pos[b]);
             if delta < -EPS {
-                let (pa, pb) = (self.pos[a], self.pos[b]);
+                let pb = self.pos[b];
                 if pa < pb {
                     self.reverse(pa + 1, pb);
                 } else {
@@ -271,10 +349,9 @@ impl<'a> Tour<'a> {
         }
         // 2-opt, predecessor side: edges (pred a, a), (pred b, b) -> (a, b), (pred a, pred b).
         let pa_n = self.pred(a);
-        let d_p = c.cost(pa_n, a);
-        for &b in c.neighbours(a) {
+        let d_p = self.edge(pa + m - 1);
+        for (&b, &g) in nbs.iter().zip(nbc) {
             let b = b as usize;
-            let g = c.cost(a, b);
             if g >= d_p {
                 break;
             }
@@ -282,9 +359,9 @@ impl<'a> Tour<'a> {
             if b == pa_n || pb_n == a {
                 continue;
             }
-            let delta = g + c.cost(pa_n, pb_n) - d_p - c.cost(pb_n, b);
+            let pb = self.pos[b];
+            let delta = g + c.cost(pa_n, pb_n) - d_p - self.edge(pb + m - 1);
             if delta < -EPS {
-                let (pa, pb) = (self.pos[a], self.pos[b]);
                 // Reverse [a .. pred b] or [b .. pred a], whichever is a range without home wrap.
                 // Home stays at 0: reverse the complement when the range holds it.
                 if pa < pb {
@@ -304,10 +381,10 @@ impl<'a> Tour<'a> {
         }
         // Or-opt: move a segment of 1..=3 stops containing `a` at one end
         // next to one of a's neighbours.
-        let pa = self.pos[a];
         if pa == 0 {
             return None;
         }
+        let nearest = nbc.first().copied().unwrap_or(f64::INFINITY);
         for len in 1..=3usize {
             for forward in [true, false] {
                 let (s, e) = if forward {
@@ -321,16 +398,23 @@ impl<'a> Tour<'a> {
                 if s < 1 || e >= m {
                     continue;
                 }
+                // The gain is at most the two edges removed (costs are not
+                // negative): when even the nearest neighbour costs that
+                // much, no insertion can pay, so skip pricing p-nx.
+                let removed = self.edge(s - 1) + self.edge(e);
+                if nearest >= removed {
+                    continue;
+                }
                 let p = self.t[s - 1];
                 let nx = self.at(e + 1);
                 let (sa_, ea_) = (self.t[s], self.t[e]);
-                let gain = c.cost(p, sa_) + c.cost(ea_, nx) - c.cost(p, nx);
+                let gain = removed - c.cost(p, nx);
                 if gain <= EPS {
                     continue;
                 }
-                for &b in c.neighbours(a) {
+                for (&b, &g) in nbs.iter().zip(nbc) {
                     let b = b as usize;
-                    if c.cost(a, b) >= gain {
+                    if g >= gain {
                         break;
                     }
                     let pb = self.pos[b];
@@ -346,12 +430,14 @@ impl<'a> Tour<'a> {
                         let v = self.at(q + 1);
                         for rev in [false, true] {
                             let (first, last) = if rev { (ea_, sa_) } else { (sa_, ea_) };
-                            // a must end up next to b.
-                            let adj = (u == b && first == a) || (v == b && last == a);
-                            if !adj {
+                            // a must end up next to b: one new edge is a-b itself.
+                            let add = if u == b && first == a {
+                                g + c.cost(last, v)
+                            } else if v == b && last == a {
+                                c.cost(u, first) + g
+                            } else {
                                 continue;
-                            }
-                            let add = c.cost(u, first) + c.cost(last, v) - c.cost(u, v);
+                            } - self.edge(q);
                             if add - gain < -EPS {
                                 self.move_segment(s, e, q, rev);
                                 self.cost += add - gain;
@@ -368,17 +454,27 @@ impl<'a> Tour<'a> {
     /// Move positions s..=e to between q and q+1 (q outside s-1..=e), reversed if `rev`.
     fn move_segment(&mut self, s: usize, e: usize, q: usize, rev: bool) {
         let len = e - s + 1;
+        // The edges move with their stops; the three new ones are priced.
         let (lo, hi, new_s) = if q > e {
             self.t[s..=q].rotate_left(len);
+            self.e[s - 1..q].rotate_left(len);
             (s, q, q + 1 - len)
         } else {
             self.t[q + 1..=e].rotate_right(len);
+            self.e[q..e].rotate_right(len);
             (q + 1, e, q + 1)
         };
         if rev {
             self.t[new_s..new_s + len].reverse();
+            self.e[new_s..new_s + len - 1].reverse();
         }
+        self.set_edge(new_s - 1);
+        self.set_edge(new_s + len - 1);
+        self.set_edge(if q > e { s - 1 } else { e });
         self.reindex(lo, hi);
+        if self.journaling {
+            self.journal.push(Move::Segment(s, e, q, rev));
+        }
     }
 
     /// Local search from the queued nodes until no move improves.
@@ -394,6 +490,15 @@ impl<'a> Tour<'a> {
                 }
             }
         }
+    }
+
+    /// Whether the edge array and the positions match the tour (tests).
+    #[cfg(test)]
+    fn consistent(&self) -> bool {
+        let m = self.m();
+        (0..m).all(|i| {
+            self.pos[self.t[i]] == i && self.e[i] == self.c.cost(self.t[i], self.t[(i + 1) % m])
+        })
     }
 }
 
@@ -426,7 +531,6 @@ pub fn optimise(c: &dyn Costs, start: Vec<usize>, opt: SearchOptions) -> (Vec<us
     let m = tour.m();
     if m >= 5 {
         let mut rng = ChaCha8Rng::seed_from_u64(opt.seed);
-        let mut best = tour.t.clone();
         for k in 0..opt.max_kicks {
             if k % 16 == 0 && t0.elapsed().as_millis() as u64 > opt.time_budget_ms {
                 stats.stopped_by_time_budget = true;
@@ -456,11 +560,11 @@ pub fn optimise(c: &dyn Costs, start: Vec<usize>, opt: SearchOptions) -> (Vec<us
             );
             let after = tour.at(kk + 1);
             let delta = c.cost(a_end, c0) + c.cost(c1, b0) + c.cost(b1, after)
-                - c.cost(a_end, b0)
-                - c.cost(b1, c0)
-                - c.cost(c1, after);
-            tour.t[i + 1..=kk].rotate_left(j - i);
-            tour.reindex(i + 1, kk);
+                - tour.edge(i)
+                - tour.edge(j)
+                - tour.edge(kk);
+            tour.begin();
+            tour.move_segment(i + 1, j, kk, false);
             tour.cost += delta;
             for x in [a_end, b0, b1, c0, c1, after] {
                 if !queued[x] {
@@ -482,15 +586,12 @@ pub fn optimise(c: &dyn Costs, start: Vec<usize>, opt: SearchOptions) -> (Vec<us
                     stats.improving_kicks += 1;
                 }
                 cost = new_cost;
-                best.clone_from(&tour.t);
+                tour.journaling = false;
             } else {
-                tour.t.clone_from(&best);
-                let last = tour.m() - 1;
-                tour.reindex(0, last);
+                tour.undo();
                 tour.cost = cost;
             }
         }
-        tour.t = best;
     }
     stats.final_s = tour_cost(c, &tour.t);
     let mut t = tour.t;
@@ -635,6 +736,41 @@ mod tests {
             let (t, _) = optimise(&c, start.clone(), SearchOptions { max_kicks: 0, ..opts() });
             prop_assert!(is_perm(&t, pts.len()));
             prop_assert!(tour_cost(&c, &t) <= tour_cost(&c, &start) + 1e-9);
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+
+        /// The edge array and positions follow every move, and undo
+        /// restores the tour exactly.
+        #[test]
+        fn moves_keep_edges_and_undo_restores(pts in prop::collection::vec((0.0f64..1000.0, 0.0f64..1000.0), 5..30), ops in prop::collection::vec((0usize..1000, 0usize..1000, 0usize..1000, 0u8..4), 1..20)) {
+            let pts: Vec<Yz> = pts.into_iter().map(|(y, z)| Yz::new(y, z)).collect();
+            let c = euclid(&pts);
+            let mut tour = Tour::new(&c, (0..pts.len()).collect());
+            let m = tour.m();
+            tour.begin();
+            for (x, y, z, kind) in ops {
+                if kind == 0 {
+                    let (i, j) = (1 + x % (m - 1), 1 + y % (m - 1));
+                    tour.reverse(i.min(j), i.max(j));
+                } else {
+                    // A segment s..=e and a slot q outside s-1..=e.
+                    let s = 1 + x % (m - 1);
+                    let e = (s + y % 3).min(m - 1);
+                    let q = z % m;
+                    if q + 1 >= s && q <= e {
+                        continue;
+                    }
+                    tour.move_segment(s, e, q, kind == 1);
+                }
+                prop_assert!(tour.consistent());
+                prop_assert_eq!(tour.t[0], 0);
+            }
+            tour.undo();
+            prop_assert!(tour.consistent());
+            prop_assert_eq!(tour.t, (0..pts.len()).collect::<Vec<_>>());
         }
     }
 

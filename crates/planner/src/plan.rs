@@ -117,8 +117,10 @@ pub struct Plan {
 struct CellCosts<'a> {
     cell: &'a Cell<'a>,
     cols: Vec<Column>,
-    nb: Vec<Vec<u32>>,
-    nb_cost: Vec<Vec<f64>>,
+    /// Neighbours per node (`k` each, `nb[a * k..(a + 1) * k]`), nearest by cost first.
+    k: usize,
+    nb: Vec<u32>,
+    nb_cost: Vec<f64>,
     /// Costs computed for pairs outside the neighbour lists.
     memo: std::cell::RefCell<crate::clearance::FastMap<u64, f64>>,
 }
@@ -127,25 +129,47 @@ impl<'a> CellCosts<'a> {
     fn new(cell: &'a Cell<'a>, cols: Vec<Column>, k: usize) -> Self {
         let pts: Vec<Yz> = cols.iter().map(|c| c.at).collect();
         let knn = knn(&pts, k);
-        let mut nb = Vec::with_capacity(cols.len());
-        let mut nb_cost = Vec::with_capacity(cols.len());
-        for (a, list) in knn.into_iter().enumerate() {
+        let k = knn.first().map_or(0, |l| l.len());
+        let mut nb = Vec::with_capacity(cols.len() * k);
+        let mut nb_cost: Vec<f64> = Vec::with_capacity(cols.len() * k);
+        for (a, list) in knn.iter().enumerate() {
             let mut v: Vec<(u32, f64)> = list
-                .into_iter()
-                .map(|b| (b, cell.transit_s(&cols[a], &cols[b as usize])))
+                .iter()
+                .map(|&b| {
+                    let bu = b as usize;
+                    // A pair in both lists is priced once: b's list, if b
+                    // comes first, already holds it.
+                    let earlier = if bu < a {
+                        nb[bu * k..(bu + 1) * k]
+                            .iter()
+                            .position(|&x| x as usize == a)
+                            .map(|i| nb_cost[bu * k + i])
+                    } else {
+                        None
+                    };
+                    (b, earlier.unwrap_or_else(|| transit(cell, &cols, a, bu)))
+                })
                 .collect();
             v.sort_by(|x, y| x.1.total_cmp(&y.1).then(x.0.cmp(&y.0)));
-            nb.push(v.iter().map(|x| x.0).collect());
-            nb_cost.push(v.iter().map(|x| x.1).collect());
+            nb.extend(v.iter().map(|x| x.0));
+            nb_cost.extend(v.iter().map(|x| x.1));
         }
         Self {
             cell,
             cols,
+            k,
             nb,
             nb_cost,
             memo: Default::default(),
         }
     }
+}
+
+/// The transit time between columns `a` and `b`, always priced from the
+/// lower index, so that the tour cost is exactly symmetric.
+fn transit(cell: &Cell<'_>, cols: &[Column], a: usize, b: usize) -> f64 {
+    let (lo, hi) = (a.min(b), a.max(b));
+    cell.transit_s(&cols[lo], &cols[hi])
 }
 
 impl Costs for CellCosts<'_> {
@@ -156,23 +180,25 @@ impl Costs for CellCosts<'_> {
         if a == b {
             return 0.0;
         }
-        if let Some(i) = self.nb[a].iter().position(|&x| x as usize == b) {
-            return self.nb_cost[a][i];
+        if let Some(i) = self.neighbours(a).iter().position(|&x| x as usize == b) {
+            return self.neighbour_costs(a)[i];
         }
-        if let Some(i) = self.nb[b].iter().position(|&x| x as usize == a) {
-            return self.nb_cost[b][i];
+        if let Some(i) = self.neighbours(b).iter().position(|&x| x as usize == a) {
+            return self.neighbour_costs(b)[i];
         }
         let key = (a.min(b) as u64) << 32 | a.max(b) as u64;
         if let Some(v) = self.memo.borrow().get(&key) {
             return *v;
         }
-        let (lo, hi) = (a.min(b), a.max(b));
-        let v = self.cell.transit_s(&self.cols[lo], &self.cols[hi]);
+        let v = transit(self.cell, &self.cols, a, b);
         self.memo.borrow_mut().insert(key, v);
         v
     }
     fn neighbours(&self, a: usize) -> &[u32] {
-        &self.nb[a]
+        &self.nb[a * self.k..(a + 1) * self.k]
+    }
+    fn neighbour_costs(&self, a: usize) -> &[f64] {
+        &self.nb_cost[a * self.k..(a + 1) * self.k]
     }
     fn point(&self, a: usize) -> Yz {
         self.cols[a].at
