@@ -574,12 +574,6 @@ pub fn optimise(c: &dyn Costs, start: Vec<usize>, opt: SearchOptions) -> (Vec<us
             }
             tour.local_search(&mut queue, &mut queued);
             let new_cost = tour.cost;
-            debug_assert!(
-                (new_cost - tour_cost(c, &tour.t)).abs() < 1e-6 * (1.0 + new_cost.abs()),
-                "cost drift {} vs {}",
-                new_cost,
-                tour_cost(c, &tour.t)
-            );
             if new_cost <= cost {
                 // Not worse: keep (sideways moves help on plateaus).
                 if new_cost < cost - EPS {
@@ -594,6 +588,14 @@ pub fn optimise(c: &dyn Costs, start: Vec<usize>, opt: SearchOptions) -> (Vec<us
         }
     }
     stats.final_s = tour_cost(c, &tour.t);
+    // The running cost must not drift from the tour's (checked once: a
+    // check per kick would cost O(N) each in debug builds).
+    debug_assert!(
+        (tour.cost - stats.final_s).abs() < 1e-6 * (1.0 + stats.final_s.abs()),
+        "cost drift {} vs {}",
+        tour.cost,
+        stats.final_s
+    );
     let mut t = tour.t;
     if let Some(h) = t.iter().position(|&x| x == 0) {
         t.rotate_left(h);
