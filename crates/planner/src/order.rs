@@ -43,6 +43,12 @@ pub trait Costs {
     fn neighbours(&self, a: usize) -> &[u32];
     /// The costs from `a` to its [`Costs::neighbours`], in the same order.
     fn neighbour_costs(&self, a: usize) -> &[f64];
+    /// A lower bound of `cost(a, b)` that may be cheaper to get (the search
+    /// skips a move whose gain it rules out, so the result is the same as
+    /// with exact costs); by default the cost itself.
+    fn lower_bound(&self, a: usize, b: usize) -> f64 {
+        self.cost(a, b)
+    }
     /// Where node `a` stands (for the geometric fall-back and the serpentine).
     fn point(&self, a: usize) -> Yz;
 }
@@ -335,7 +341,11 @@ impl<'a> Tour<'a> {
             if b == sa || sb == a {
                 continue;
             }
-            let delta = g + c.cost(sa, sb) - d_a - self.edge(self.pos[b]);
+            let e_b = self.edge(self.pos[b]);
+            if g + c.lower_bound(sa, sb) - d_a - e_b >= -EPS {
+                continue;
+            }
+            let delta = g + c.cost(sa, sb) - d_a - e_b;
             if delta < -EPS {
                 let pb = self.pos[b];
                 if pa < pb {
@@ -360,7 +370,11 @@ impl<'a> Tour<'a> {
                 continue;
             }
             let pb = self.pos[b];
-            let delta = g + c.cost(pa_n, pb_n) - d_p - self.edge(pb + m - 1);
+            let e_b = self.edge(pb + m - 1);
+            if g + c.lower_bound(pa_n, pb_n) - d_p - e_b >= -EPS {
+                continue;
+            }
+            let delta = g + c.cost(pa_n, pb_n) - d_p - e_b;
             if delta < -EPS {
                 // Reverse [a .. pred b] or [b .. pred a], whichever is a range without home wrap.
                 // Home stays at 0: reverse the complement when the range holds it.
@@ -408,6 +422,9 @@ impl<'a> Tour<'a> {
                 let p = self.t[s - 1];
                 let nx = self.at(e + 1);
                 let (sa_, ea_) = (self.t[s], self.t[e]);
+                if nearest >= removed - c.lower_bound(p, nx) {
+                    continue;
+                }
                 let gain = removed - c.cost(p, nx);
                 if gain <= EPS {
                     continue;
@@ -431,13 +448,18 @@ impl<'a> Tour<'a> {
                         for rev in [false, true] {
                             let (first, last) = if rev { (ea_, sa_) } else { (sa_, ea_) };
                             // a must end up next to b: one new edge is a-b itself.
-                            let add = if u == b && first == a {
-                                g + c.cost(last, v)
+                            let (x, y, left) = if u == b && first == a {
+                                (last, v, false)
                             } else if v == b && last == a {
-                                c.cost(u, first) + g
+                                (u, first, true)
                             } else {
                                 continue;
-                            } - self.edge(q);
+                            };
+                            let with = |w: f64| if left { w + g } else { g + w } - self.edge(q);
+                            if with(c.lower_bound(x, y)) - gain >= -EPS {
+                                continue;
+                            }
+                            let add = with(c.cost(x, y));
                             if add - gain < -EPS {
                                 self.move_segment(s, e, q, rev);
                                 self.cost += add - gain;

@@ -165,6 +165,26 @@ impl<'a> CellCosts<'a> {
     }
 }
 
+impl CellCosts<'_> {
+    /// The cost if a neighbour list or the memo holds it.
+    fn known(&self, a: usize, b: usize) -> Option<f64> {
+        if a == b {
+            return Some(0.0);
+        }
+        if let Some(i) = self.neighbours(a).iter().position(|&x| x as usize == b) {
+            return Some(self.neighbour_costs(a)[i]);
+        }
+        if let Some(i) = self.neighbours(b).iter().position(|&x| x as usize == a) {
+            return Some(self.neighbour_costs(b)[i]);
+        }
+        self.memo.borrow().get(&pair_key(a, b)).copied()
+    }
+}
+
+fn pair_key(a: usize, b: usize) -> u64 {
+    (a.min(b) as u64) << 32 | a.max(b) as u64
+}
+
 /// The transit time between columns `a` and `b`, always priced from the
 /// lower index, so that the tour cost is exactly symmetric.
 fn transit(cell: &Cell<'_>, cols: &[Column], a: usize, b: usize) -> f64 {
@@ -177,22 +197,23 @@ impl Costs for CellCosts<'_> {
         self.cols.len()
     }
     fn cost(&self, a: usize, b: usize) -> f64 {
-        if a == b {
-            return 0.0;
-        }
-        if let Some(i) = self.neighbours(a).iter().position(|&x| x as usize == b) {
-            return self.neighbour_costs(a)[i];
-        }
-        if let Some(i) = self.neighbours(b).iter().position(|&x| x as usize == a) {
-            return self.neighbour_costs(b)[i];
-        }
-        let key = (a.min(b) as u64) << 32 | a.max(b) as u64;
-        if let Some(v) = self.memo.borrow().get(&key) {
-            return *v;
+        if let Some(v) = self.known(a, b) {
+            return v;
         }
         let v = transit(self.cell, &self.cols, a, b);
-        self.memo.borrow_mut().insert(key, v);
+        self.memo.borrow_mut().insert(pair_key(a, b), v);
         v
+    }
+    fn lower_bound(&self, a: usize, b: usize) -> f64 {
+        if let Some(v) = self.known(a, b) {
+            return v;
+        }
+        if !self.cell.timer.monotone() {
+            return self.cost(a, b);
+        }
+        let (lo, hi) = (a.min(b), a.max(b));
+        // A hair below, so that rounding never lifts it above the cost.
+        self.cell.transit_floor_s(&self.cols[lo], &self.cols[hi]) * (1.0 - 1e-9)
     }
     fn neighbours(&self, a: usize) -> &[u32] {
         &self.nb[a * self.k..(a + 1) * self.k]

@@ -15,6 +15,15 @@ use serra_motion::trajectory::{
 pub trait MoveTimer {
     /// Duration (s) of the move from commands `from_u` to `to_u`: the slowest axis sets it.
     fn move_duration(&self, from_u: [f64; 3], to_u: [f64; 3]) -> f64;
+
+    /// Whether a move never gets shorter when one axis travels farther
+    /// (the others unchanged). When it holds, the order search may rule out
+    /// a move with a cheap lower bound of a transit's time (the transit at
+    /// the columns' own heights) before pricing its clearance; the result
+    /// is the same. `false` (the default) always prices exactly.
+    fn monotone(&self) -> bool {
+        false
+    }
 }
 
 /// Per-axis limits in command space as the params file gives them
@@ -63,6 +72,11 @@ pub struct TrajectoryTimer {
 impl MoveTimer for TrajectoryTimer {
     fn move_duration(&self, from_u: [f64; 3], to_u: [f64; 3]) -> f64 {
         move_duration(&self.limits, from_u, to_u)
+    }
+
+    /// The slowest axis' S-curve duration grows with its distance.
+    fn monotone(&self) -> bool {
+        true
     }
 }
 

@@ -172,7 +172,19 @@ impl Cell<'_> {
 
     /// Time (s) of rise, traverse and descent from column `a` to column `b`.
     pub fn transit_s(&self, a: &Column, b: &Column) -> f64 {
-        let h = self.transit_height(a, b);
+        self.transit_at_s(a, b, self.transit_height(a, b))
+    }
+
+    /// A lower bound of [`Cell::transit_s`] when the timer is
+    /// [`MoveTimer::monotone`]: the transit at the higher of the two column
+    /// bottoms, as if no canopy lay in between (the real transit height is
+    /// never lower, and a higher one only lengthens the rise and the
+    /// descent; the traverse does not depend on it). No clearance query.
+    pub fn transit_floor_s(&self, a: &Column, b: &Column) -> f64 {
+        self.transit_at_s(a, b, a.low_x.max(b.low_x))
+    }
+
+    fn transit_at_s(&self, a: &Column, b: &Column, h: f64) -> f64 {
         let uh = self.u3_at(h);
         let ua = [a.u[0], a.u[1], self.u3_at(a.low_x)];
         let uat = [a.u[0], a.u[1], uh];
