@@ -105,84 +105,84 @@ pub struct Clearance {
 
 /// A uniform grid over the horizontal plane (a bucket hash in CSR form):
 /// cell `(gy, gz)` with `0 <= gy < ny`, `0 <= gz < nz` covers
-/// `origin + [gy, gy + 1) x [gz, gz + 1) * cell` and lists every obstacle
-/// whose inflated footprint's bounding box overlaps it. Points outside the
-/// grid lie outside every footprint.
+/// `origin + [gy, gy + 1) x [gz, gz + 1) * cell` and lists the obstacles
+/// whose stems lie in it (each obstacle in exactly one cell), with their
+/// stem and squared inflated radius alongside. A query for the footprints
+/// that reach a point or a segment scans the cells within `reach` (the
+/// largest inflated radius) of it.
 #[derive(Debug, Clone)]
 struct Grid {
     origin: Yz,
     cell: f64,
+    reach: f64,
     ny: i64,
     nz: i64,
-    /// Items of cell `c = gy * nz + gz`: `items[start[c]..start[c + 1]]`.
+    /// Entries of cell `c = gy * nz + gz`: `start[c]..start[c + 1]`.
     start: Vec<u32>,
+    /// Obstacle index per entry.
     items: Vec<u32>,
+    /// Stem y, z and squared inflated radius per entry.
+    geo: Vec<[f64; 3]>,
 }
 
 impl Grid {
     fn new(obstacles: &[Obstacle]) -> Self {
-        let max_r = obstacles.iter().map(|o| o.inflated_r).fold(1.0, f64::max);
+        let reach = obstacles.iter().map(|o| o.inflated_r).fold(0.0, f64::max);
         let (mut y0, mut y1, mut z0, mut z1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
         for o in obstacles {
-            y0 = y0.min(o.centre.y - o.inflated_r);
-            y1 = y1.max(o.centre.y + o.inflated_r);
-            z0 = z0.min(o.centre.z - o.inflated_r);
-            z1 = z1.max(o.centre.z + o.inflated_r);
+            y0 = y0.min(o.centre.y);
+            y1 = y1.max(o.centre.y);
+            z0 = z0.min(o.centre.z);
+            z1 = z1.max(o.centre.z);
         }
         if obstacles.is_empty() {
             (y0, y1, z0, z1) = (0.0, 0.0, 0.0, 0.0);
         }
-        // Cells of a footprint's diameter; coarser when the plants are so
-        // spread out that the grid would hold far more cells than plants
+        // Cells of about a footprint's radius; coarser when the plants are
+        // so spread out that the grid would hold far more cells than plants
         // (the cell size only changes the speed, never an answer).
-        let mut cell = 2.0 * max_r;
+        let mut cell = reach.max(1.0);
         let cells = |cell: f64| ((y1 - y0) / cell + 1.0) * ((z1 - z0) / cell + 1.0);
         let cap = 4.0 * obstacles.len() as f64 + 64.0;
         while cells(cell) > cap {
             cell *= 2.0;
         }
-        let origin = Yz::new(y0, z0);
         let ny = ((y1 - y0) / cell).floor() as i64 + 1;
         let nz = ((z1 - z0) / cell).floor() as i64 + 1;
         let mut g = Self {
-            origin,
+            origin: Yz::new(y0, z0),
             cell,
+            reach,
             ny,
             nz,
             start: Vec::new(),
             items: Vec::new(),
+            geo: Vec::new(),
         };
-        let span = |o: &Obstacle| {
-            let (gy0, gz0) = g.key(o.centre.offset(Yz::new(1.0, 1.0), -o.inflated_r));
-            let (gy1, gz1) = g.key(o.centre.offset(Yz::new(1.0, 1.0), o.inflated_r));
-            (gy0.max(0), gy1.min(ny - 1), gz0.max(0), gz1.min(nz - 1))
+        let home = |o: &Obstacle| {
+            let (gy, gz) = g.key(o.centre);
+            (gy.clamp(0, ny - 1) * nz + gz.clamp(0, nz - 1)) as usize
         };
-        let mut count = vec![0u32; (ny * nz) as usize + 1];
+        let mut start = vec![0u32; (ny * nz) as usize + 1];
         for o in obstacles {
-            let (gy0, gy1, gz0, gz1) = span(o);
-            for gy in gy0..=gy1 {
-                for gz in gz0..=gz1 {
-                    count[(gy * nz + gz) as usize + 1] += 1;
-                }
-            }
+            start[home(o) + 1] += 1;
         }
-        for c in 1..count.len() {
-            count[c] += count[c - 1];
+        for c in 1..start.len() {
+            start[c] += start[c - 1];
         }
-        let mut fill = count.clone();
-        let mut items = vec![0u32; count[count.len() - 1] as usize];
+        let mut fill = start.clone();
+        let mut items = vec![0u32; obstacles.len()];
+        let mut geo = vec![[0.0; 3]; obstacles.len()];
         for (i, o) in obstacles.iter().enumerate() {
-            let (gy0, gy1, gz0, gz1) = span(o);
-            for gy in gy0..=gy1 {
-                for gz in gz0..=gz1 {
-                    let c = (gy * nz + gz) as usize;
-                    items[fill[c] as usize] = i as u32;
-                    fill[c] += 1;
-                }
-            }
+            let c = home(o);
+            let k = fill[c] as usize;
+            items[k] = i as u32;
+            geo[k] = [o.centre.y, o.centre.z, o.inflated_r * o.inflated_r];
+            fill[c] += 1;
         }
-        g.start = count;
+        g.start = start;
         g.items = items;
+        g.geo = geo;
         g
     }
 
@@ -194,42 +194,52 @@ impl Grid {
         )
     }
 
-    /// The obstacles listed in cell (gy, gz); none outside the grid.
-    fn items(&self, gy: i64, gz: i64) -> &[u32] {
-        if gy < 0 || gz < 0 || gy >= self.ny || gz >= self.nz {
-            return &[];
+    /// The entries of the cells `gz0..=gz1` of row `gy` (clamped to the
+    /// grid): they are contiguous.
+    fn row(&self, gy: i64, gz0: i64, gz1: i64) -> std::ops::Range<usize> {
+        let (gz0, gz1) = (gz0.max(0), gz1.min(self.nz - 1));
+        if gy < 0 || gy >= self.ny || gz0 > gz1 {
+            return 0..0;
         }
-        let c = (gy * self.nz + gz) as usize;
-        &self.items[self.start[c] as usize..self.start[c + 1] as usize]
+        let c = gy * self.nz;
+        self.start[(c + gz0) as usize] as usize..self.start[(c + gz1) as usize + 1] as usize
     }
 
-    /// Every cell the segment `a`-`b` passes through (a superset: each grid
-    /// row's z-range of the segment, widened by a hair against rounding),
-    /// clamped to the grid, fed to `f` row by row.
-    fn for_each_cell_on(&self, a: Yz, b: Yz, mut f: impl FnMut(i64, i64)) {
-        let eps = 1e-9 * self.cell.max(1.0) + 1e-9;
-        let (ka, kb) = (self.key(a), self.key(b));
-        let gy0 = ka.0.min(kb.0).max(0);
-        let gy1 = ka.0.max(kb.0).min(self.ny - 1);
+    /// The entries whose stems lie in the square of half-side `r` around `p`.
+    fn around(&self, p: Yz, r: f64, mut f: impl FnMut(usize)) {
+        let (gy0, gz0) = self.key(p.offset(Yz::new(1.0, 1.0), -r));
+        let (gy1, gz1) = self.key(p.offset(Yz::new(1.0, 1.0), r));
+        for gy in gy0.max(0)..=gy1.min(self.ny - 1) {
+            for k in self.row(gy, gz0, gz1) {
+                f(k);
+            }
+        }
+    }
+
+    /// The entries whose stems lie within `reach` of the segment `a`-`b`
+    /// (a superset: per grid row, the z-range of the part of the segment
+    /// within `reach` of the row, widened by `reach` and a hair against
+    /// rounding), each once.
+    fn along(&self, a: Yz, b: Yz, mut f: impl FnMut(usize)) {
+        let r = self.reach + 1e-9 * (self.cell + self.reach) + 1e-9;
+        let gy0 = ((a.y.min(b.y) - r - self.origin.y) / self.cell).floor() as i64;
+        let gy1 = ((a.y.max(b.y) + r - self.origin.y) / self.cell).floor() as i64;
         let dy = b.y - a.y;
-        for gy in gy0..=gy1 {
-            // The part of the segment inside this row's band of y.
-            let (lo, hi) = (
-                self.origin.y + gy as f64 * self.cell - eps,
-                self.origin.y + (gy + 1) as f64 * self.cell + eps,
-            );
-            let (t0, t1) = if dy.abs() <= f64::EPSILON * (a.y.abs() + b.y.abs() + 1.0) {
+        for gy in gy0.max(0)..=gy1.min(self.ny - 1) {
+            // The part of the segment within `r` of this row's band of y.
+            let lo = self.origin.y + gy as f64 * self.cell - r;
+            let hi = self.origin.y + (gy + 1) as f64 * self.cell + r;
+            let (t0, t1) = if dy == 0.0 {
                 (0.0, 1.0)
             } else {
                 let (ta, tb) = ((lo - a.y) / dy, (hi - a.y) / dy);
                 (ta.min(tb).clamp(0.0, 1.0), ta.max(tb).clamp(0.0, 1.0))
             };
             let (za, zb) = (a.z + t0 * (b.z - a.z), a.z + t1 * (b.z - a.z));
-            let gz0 = (((za.min(zb) - eps - self.origin.z) / self.cell).floor() as i64).max(0);
-            let gz1 =
-                (((za.max(zb) + eps - self.origin.z) / self.cell).floor() as i64).min(self.nz - 1);
-            for gz in gz0..=gz1 {
-                f(gy, gz);
+            let gz0 = ((za.min(zb) - r - self.origin.z) / self.cell).floor() as i64;
+            let gz1 = ((za.max(zb) + r - self.origin.z) / self.cell).floor() as i64;
+            for k in self.row(gy, gz0, gz1) {
+                f(k);
             }
         }
     }
@@ -265,39 +275,36 @@ impl Clearance {
     /// at height x: inside its inflated canopy footprint below its top plus
     /// the margin, or inside its pot cylinder (plus margin) below the rim plus the margin.
     pub fn point_conflict(&self, p: Yz, x: f64, own: Option<usize>) -> Option<usize> {
-        let (gy, gz) = self.grid.key(p);
-        for &i in self.grid.items(gy, gz) {
-            let i = i as usize;
-            if Some(i) == own {
-                continue;
+        let mut hit: Option<usize> = None;
+        self.grid.around(p, self.grid.reach, |k| {
+            let i = self.grid.items[k] as usize;
+            if Some(i) == own || hit.is_some_and(|h| h < i) {
+                return;
+            }
+            let [y, z, r2] = self.grid.geo[k];
+            let d2 = p.dist2(Yz::new(y, z));
+            if d2 >= r2 {
+                return;
             }
             let o = &self.obstacles[i];
-            let d2 = p.dist2(o.centre);
-            if d2 < o.inflated_r * o.inflated_r && x < o.top_x + self.margin {
-                return Some(i);
-            }
             let rp = o.pot_r + self.pot_margin;
-            if d2 < rp * rp && x < o.rim_x + self.pot_margin {
-                return Some(i);
+            if x < o.top_x + self.margin || (d2 < rp * rp && x < o.rim_x + self.pot_margin) {
+                hit = Some(i);
             }
-        }
-        None
+        });
+        hit
     }
 
     /// Plants whose inflated footprint the segment `a`-`b` crosses, each
     /// fed to `f` once.
     fn for_each_crossed(&self, a: Yz, b: Yz, mut f: impl FnMut(usize)) {
-        // Few plants cross one move: a short list beats a set.
-        let mut seen: Vec<u32> = Vec::new();
-        self.grid.for_each_cell_on(a, b, |gy, gz| {
-            for &i in self.grid.items(gy, gz) {
-                let o = &self.obstacles[i as usize];
-                if seg_point_dist2(a, b, o.centre) < o.inflated_r * o.inflated_r
-                    && !seen.contains(&i)
-                {
-                    seen.push(i);
-                    f(i as usize);
-                }
+        // The segment's direction and squared length, once for all plants.
+        let (dy, dz) = (b.y - a.y, b.z - a.z);
+        let len2 = dy * dy + dz * dz;
+        self.grid.along(a, b, |k| {
+            let [y, z, r2] = self.grid.geo[k];
+            if seg_dist2(a, dy, dz, len2, Yz::new(y, z)) < r2 {
+                f(self.grid.items[k] as usize);
             }
         });
     }
@@ -318,9 +325,13 @@ impl Clearance {
     /// The first plant other than `own` that a horizontal move from `a` to
     /// `b` at height x runs into.
     pub fn segment_conflict(&self, a: Yz, b: Yz, x: f64, own: Option<usize>) -> Option<usize> {
-        let mut hit = None;
+        // The lowest index when several: independent of the grid.
+        let mut hit: Option<usize> = None;
         self.for_each_crossed(a, b, |i| {
-            if hit.is_none() && Some(i) != own && x < self.obstacles[i].top_x + self.margin {
+            if Some(i) != own
+                && hit.is_none_or(|h| i < h)
+                && x < self.obstacles[i].top_x + self.margin
+            {
                 hit = Some(i);
             }
         });
@@ -331,20 +342,12 @@ impl Clearance {
     pub fn near(&self, p: Yz, radius: f64) -> Vec<usize> {
         let mut out = Vec::new();
         let r2 = radius * radius;
-        let (gy0, gz0) = self.grid.key(p.offset(Yz::new(1.0, 1.0), -radius));
-        let (gy1, gz1) = self.grid.key(p.offset(Yz::new(1.0, 1.0), radius));
-        for gy in gy0.max(0)..=gy1.min(self.grid.ny - 1) {
-            for gz in gz0.max(0)..=gz1.min(self.grid.nz - 1) {
-                for &i in self.grid.items(gy, gz) {
-                    let o = &self.obstacles[i as usize];
-                    // Each plant is listed in several cells: take it from
-                    // the one holding its stem only.
-                    if self.grid.key(o.centre) == (gy, gz) && o.centre.dist2(p) <= r2 {
-                        out.push(i as usize);
-                    }
-                }
+        self.grid.around(p, radius, |k| {
+            let [y, z, _] = self.grid.geo[k];
+            if Yz::new(y, z).dist2(p) <= r2 {
+                out.push(self.grid.items[k] as usize);
             }
-        }
+        });
         out.sort_unstable();
         out
     }
@@ -358,7 +361,12 @@ pub fn seg_point_dist(a: Yz, b: Yz, p: Yz) -> f64 {
 /// Squared distance from point `p` to the segment `a`-`b` (mm^2).
 pub fn seg_point_dist2(a: Yz, b: Yz, p: Yz) -> f64 {
     let (dy, dz) = (b.y - a.y, b.z - a.z);
-    let len2 = dy * dy + dz * dz;
+    seg_dist2(a, dy, dz, dy * dy + dz * dz, p)
+}
+
+/// [`seg_point_dist2`] with the segment given by its start, direction
+/// (`b - a`) and squared length.
+fn seg_dist2(a: Yz, dy: f64, dz: f64, len2: f64, p: Yz) -> f64 {
     let t = if len2 > 0.0 {
         (((p.y - a.y) * dy + (p.z - a.z) * dz) / len2).clamp(0.0, 1.0)
     } else {
