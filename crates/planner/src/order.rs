@@ -43,11 +43,12 @@ pub trait Costs {
     fn neighbours(&self, a: usize) -> &[u32];
     /// The costs from `a` to its [`Costs::neighbours`], in the same order.
     fn neighbour_costs(&self, a: usize) -> &[f64];
-    /// A lower bound of `cost(a, b)` that may be cheaper to get (the search
-    /// skips a move whose gain it rules out, so the result is the same as
-    /// with exact costs); by default the cost itself.
-    fn lower_bound(&self, a: usize, b: usize) -> f64 {
-        self.cost(a, b)
+    /// `Ok(cost(a, b))` when that is cheap, else `Err` of a lower bound of
+    /// it that is: the search skips a move the bound rules out before
+    /// pricing it, so the result is the same as with exact costs. By
+    /// default the cost itself.
+    fn cost_or_floor(&self, a: usize, b: usize) -> Result<f64, f64> {
+        Ok(self.cost(a, b))
     }
     /// Where node `a` stands (for the geometric fall-back and the serpentine).
     fn point(&self, a: usize) -> Yz;
@@ -342,10 +343,12 @@ impl<'a> Tour<'a> {
                 continue;
             }
             let e_b = self.edge(self.pos[b]);
-            if g + c.lower_bound(sa, sb) - d_a - e_b >= -EPS {
-                continue;
-            }
-            let delta = g + c.cost(sa, sb) - d_a - e_b;
+            let new_e = match c.cost_or_floor(sa, sb) {
+                Ok(v) => v,
+                Err(floor) if g + floor - d_a - e_b >= -EPS => continue,
+                Err(_) => c.cost(sa, sb),
+            };
+            let delta = g + new_e - d_a - e_b;
             if delta < -EPS {
                 let pb = self.pos[b];
                 if pa < pb {
@@ -371,10 +374,12 @@ impl<'a> Tour<'a> {
             }
             let pb = self.pos[b];
             let e_b = self.edge(pb + m - 1);
-            if g + c.lower_bound(pa_n, pb_n) - d_p - e_b >= -EPS {
-                continue;
-            }
-            let delta = g + c.cost(pa_n, pb_n) - d_p - e_b;
+            let new_e = match c.cost_or_floor(pa_n, pb_n) {
+                Ok(v) => v,
+                Err(floor) if g + floor - d_p - e_b >= -EPS => continue,
+                Err(_) => c.cost(pa_n, pb_n),
+            };
+            let delta = g + new_e - d_p - e_b;
             if delta < -EPS {
                 // Reverse [a .. pred b] or [b .. pred a], whichever is a range without home wrap.
                 // Home stays at 0: reverse the complement when the range holds it.
@@ -422,10 +427,12 @@ impl<'a> Tour<'a> {
                 let p = self.t[s - 1];
                 let nx = self.at(e + 1);
                 let (sa_, ea_) = (self.t[s], self.t[e]);
-                if nearest >= removed - c.lower_bound(p, nx) {
-                    continue;
-                }
-                let gain = removed - c.cost(p, nx);
+                let bridge = match c.cost_or_floor(p, nx) {
+                    Ok(v) => v,
+                    Err(floor) if nearest >= removed - floor => continue,
+                    Err(_) => c.cost(p, nx),
+                };
+                let gain = removed - bridge;
                 if gain <= EPS {
                     continue;
                 }
@@ -456,10 +463,11 @@ impl<'a> Tour<'a> {
                                 continue;
                             };
                             let with = |w: f64| if left { w + g } else { g + w } - self.edge(q);
-                            if with(c.lower_bound(x, y)) - gain >= -EPS {
-                                continue;
-                            }
-                            let add = with(c.cost(x, y));
+                            let add = match c.cost_or_floor(x, y) {
+                                Ok(v) => with(v),
+                                Err(floor) if with(floor) - gain >= -EPS => continue,
+                                Err(_) => with(c.cost(x, y)),
+                            };
                             if add - gain < -EPS {
                                 self.move_segment(s, e, q, rev);
                                 self.cost += add - gain;

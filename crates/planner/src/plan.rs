@@ -121,7 +121,7 @@ struct CellCosts<'a> {
     k: usize,
     nb: Vec<u32>,
     nb_cost: Vec<f64>,
-    /// Costs computed for pairs outside the neighbour lists.
+    /// Every cost priced so far, the neighbour pairs' first.
     memo: std::cell::RefCell<crate::clearance::FastMap<u64, f64>>,
 }
 
@@ -154,28 +154,29 @@ impl<'a> CellCosts<'a> {
             nb.extend(v.iter().map(|x| x.0));
             nb_cost.extend(v.iter().map(|x| x.1));
         }
+        let mut memo = crate::clearance::FastMap::default();
+        memo.reserve(nb.len());
+        for a in 0..cols.len() {
+            for i in a * k..(a + 1) * k {
+                memo.insert(pair_key(a, nb[i] as usize), nb_cost[i]);
+            }
+        }
         Self {
             cell,
             cols,
             k,
             nb,
             nb_cost,
-            memo: Default::default(),
+            memo: std::cell::RefCell::new(memo),
         }
     }
 }
 
 impl CellCosts<'_> {
-    /// The cost if a neighbour list or the memo holds it.
+    /// The cost if it has been priced (the neighbour pairs are priced up front).
     fn known(&self, a: usize, b: usize) -> Option<f64> {
         if a == b {
             return Some(0.0);
-        }
-        if let Some(i) = self.neighbours(a).iter().position(|&x| x as usize == b) {
-            return Some(self.neighbour_costs(a)[i]);
-        }
-        if let Some(i) = self.neighbours(b).iter().position(|&x| x as usize == a) {
-            return Some(self.neighbour_costs(b)[i]);
         }
         self.memo.borrow().get(&pair_key(a, b)).copied()
     }
@@ -204,16 +205,16 @@ impl Costs for CellCosts<'_> {
         self.memo.borrow_mut().insert(pair_key(a, b), v);
         v
     }
-    fn lower_bound(&self, a: usize, b: usize) -> f64 {
+    fn cost_or_floor(&self, a: usize, b: usize) -> Result<f64, f64> {
         if let Some(v) = self.known(a, b) {
-            return v;
+            return Ok(v);
         }
         if !self.cell.timer.monotone() {
-            return self.cost(a, b);
+            return Ok(self.cost(a, b));
         }
         let (lo, hi) = (a.min(b), a.max(b));
         // A hair below, so that rounding never lifts it above the cost.
-        self.cell.transit_floor_s(&self.cols[lo], &self.cols[hi]) * (1.0 - 1e-9)
+        Err(self.cell.transit_floor_s(&self.cols[lo], &self.cols[hi]) * (1.0 - 1e-9))
     }
     fn neighbours(&self, a: usize) -> &[u32] {
         &self.nb[a * self.k..(a + 1) * self.k]
