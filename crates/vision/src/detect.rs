@@ -320,6 +320,7 @@ impl Detector {
             .params
             .pot_radius_px
             .unwrap_or_else(|| f64::from(w.min(h)) / 10.0);
+        let t0 = std::time::Instant::now();
         let scale = working_scale(r_guess, w, h);
         if scale > 1 {
             imgproc::resize(
@@ -336,23 +337,37 @@ impl Detector {
         let sx = f64::from(w) / f64::from(self.small.cols());
         let sy = f64::from(h) / f64::from(self.small.rows());
         let s = 0.5 * (sx + sy);
+        let t_resize = t0.elapsed();
         let masks = masks::compute(&self.small, &self.params)?;
+        let t_masks = t0.elapsed();
         let r_work = match self.params.pot_radius_px {
             Some(r) => r / s,
             None => masks::estimate_pot_radius(&masks)?.unwrap_or(r_guess / s),
         };
         let seg = segment::split(&masks, r_work, &self.params)?;
+        let t_split = t0.elapsed();
+        let edges = pot::RimEdges::new(bgr, r_work * s)?;
+        let t_edges = t0.elapsed();
         let mut plants =
-            measure::measure_all(bgr, &masks, &seg, r_work, s, (sx, sy), &self.params)?;
+            measure::measure_all(&edges, &masks, &seg, r_work, s, (sx, sy), &self.params)?;
+        let t_measure = t0.elapsed();
         let centres: Vec<[f64; 2]> = plants.iter().map(|p| p.center_px).collect();
-        let empty_pots =
-            pot::empty_pots(bgr, &self.small, &masks, &seg, &centres, r_work, (sx, sy))?;
+        let empty_pots = pot::empty_pots(
+            &edges,
+            &self.small,
+            &masks,
+            &seg,
+            &centres,
+            r_work,
+            (sx, sy),
+        )?;
         plants.sort_by(|a, b| {
             let row = |p: &PlantDetection| (p.center_px[1] / (2.0 * r_work * s)).round();
             row(a)
                 .total_cmp(&row(b))
                 .then(a.center_px[0].total_cmp(&b.center_px[0]))
         });
+        let t_empty = t0.elapsed();
         let laser_spot = if self.params.laser {
             match laser_off {
                 Some(off) => laser::find_spot_difference(bgr, off)?,
@@ -387,6 +402,17 @@ impl Detector {
         } else {
             None
         };
+        let ms = |d: std::time::Duration| d.as_secs_f64() * 1e3;
+        tracing::debug!(
+            resize_ms = ms(t_resize),
+            masks_ms = ms(t_masks - t_resize),
+            split_ms = ms(t_split - t_masks),
+            rim_edges_ms = ms(t_edges - t_split),
+            measure_ms = ms(t_measure - t_edges),
+            empty_pots_ms = ms(t_empty - t_measure),
+            laser_ms = ms(t0.elapsed() - t_empty),
+            "detect stages"
+        );
         // Report in the ground-truth convention: the origin at the top-left
         // corner of the top-left pixel (pixel centres at +0.5).
         let shift = |p: &mut [f64; 2]| {

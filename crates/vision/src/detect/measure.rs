@@ -33,7 +33,7 @@ struct Acc {
 /// Measure every seeded region. `r` is the pot radius (working px), `s` the
 /// mean working-to-full scale and `(sx, sy)` the per-axis scales.
 pub fn measure_all(
-    bgr: &Mat,
+    edges: &pot::RimEdges,
     m: &Masks,
     seg: &Segmentation,
     r: f64,
@@ -90,15 +90,15 @@ pub fn measure_all(
         .principal_point_px
         .map(|q| [q[0] - 0.5, q[1] - 0.5])
         .unwrap_or([
-            0.5 * f64::from(bgr.cols()) - 0.5,
-            0.5 * f64::from(bgr.rows()) - 0.5,
+            0.5 * edges.frame_size[0] - 0.5,
+            0.5 * edges.frame_size[1] - 0.5,
         ]);
     let min_radial = 4.0 * r * s;
     let mut rims = Vec::with_capacity(kept.len());
     let mut samples = Vec::new();
     for c in &raw {
         let guess = parallax::toward_stem(*c, pp, p.canopy_parallax);
-        let rim = pot::refine_centre(bgr, m, guess, r * s, (sx, sy))?;
+        let rim = pot::refine_centre(edges, m, guess, r * s, (sx, sy))?;
         if let Some(f) = &rim {
             samples.extend(parallax::sample(*c, f.center, pp, min_radial));
         }
@@ -115,7 +115,7 @@ pub fn measure_all(
         for (i, c) in raw.iter().enumerate() {
             if rims[i].is_none() {
                 let guess = parallax::toward_stem(*c, pp, k_frame);
-                rims[i] = pot::refine_centre(bgr, m, guess, r * s, (sx, sy))?;
+                rims[i] = pot::refine_centre(edges, m, guess, r * s, (sx, sy))?;
             }
         }
     }

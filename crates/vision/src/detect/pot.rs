@@ -10,7 +10,7 @@
 //! trusted only with enough points spread over enough of the circle.
 
 use nalgebra::{Matrix3, Vector3};
-use opencv::core::{self, Mat, Rect, Vector, CV_16S};
+use opencv::core::{self, Mat, Vector, CV_16S};
 use opencv::imgproc;
 use opencv::prelude::*;
 
@@ -31,27 +31,126 @@ pub struct Rim {
     pub support: usize,
 }
 
+/// Rim radius (px) the edge image is reduced to: enough for a sub-pixel
+/// fit, and the cost of the edges and of the voting falls with its square.
+const RIM_RADIUS_PX: f64 = 40.0;
+
+/// The frame's edges for the rim fits, computed once per frame at a scale
+/// where the expected rim radius is about [`RIM_RADIUS_PX`]: a Gaussian
+/// blur (sigma 1.2), Canny (25, 70, L2) and the Sobel gradients.
+pub struct RimEdges {
+    /// Full-resolution px per edge-image px.
+    pub scale: f64,
+    /// The full-resolution frame's width and height (px).
+    pub frame_size: [f64; 2],
+    w: usize,
+    h: usize,
+    edges: Vec<u8>,
+    gx: Vec<i16>,
+    gy: Vec<i16>,
+}
+
+impl RimEdges {
+    /// The edges of a full-resolution BGR frame for rims of radius `r` px.
+    pub fn new(bgr: &Mat, r: f64) -> Result<Self, DetectError> {
+        let f = (r / RIM_RADIUS_PX).floor().clamp(1.0, 4.0) as i32;
+        let mut grey = Mat::default();
+        imgproc::cvt_color(bgr, &mut grey, imgproc::COLOR_BGR2GRAY, 0)?;
+        let grey = if f > 1 {
+            let mut small = Mat::default();
+            imgproc::resize(
+                &grey,
+                &mut small,
+                core::Size::new(bgr.cols() / f, bgr.rows() / f),
+                0.0,
+                0.0,
+                imgproc::INTER_AREA,
+            )?;
+            small
+        } else {
+            grey
+        };
+        let mut blur = Mat::default();
+        imgproc::gaussian_blur(
+            &grey,
+            &mut blur,
+            core::Size::new(5, 5),
+            1.2,
+            1.2,
+            core::BORDER_REPLICATE,
+        )?;
+        let mut edges = Mat::default();
+        imgproc::canny(&blur, &mut edges, 25.0, 70.0, 3, true)?;
+        let mut gx = Mat::default();
+        let mut gy = Mat::default();
+        for (dx, dy, out) in [(1, 0, &mut gx), (0, 1, &mut gy)] {
+            imgproc::sobel(
+                &blur,
+                out,
+                CV_16S,
+                dx,
+                dy,
+                3,
+                1.0,
+                0.0,
+                core::BORDER_REPLICATE,
+            )?;
+        }
+        // The frame's own width and height over the integer factor: the
+        // edge image covers (w / f) f full-resolution pixels.
+        let scale = f64::from(bgr.cols()) / f64::from(blur.cols().max(1));
+        Ok(Self {
+            scale,
+            frame_size: [f64::from(bgr.cols()), f64::from(bgr.rows())],
+            w: blur.cols().max(0) as usize,
+            h: blur.rows().max(0) as usize,
+            edges: edges.data_bytes()?.to_vec(),
+            gx: gx.data_typed::<i16>()?.to_vec(),
+            gy: gy.data_typed::<i16>()?.to_vec(),
+        })
+    }
+
+    fn to_edge(&self, p: [f64; 2]) -> [f64; 2] {
+        [
+            (p[0] + 0.5) / self.scale - 0.5,
+            (p[1] + 0.5) / self.scale - 0.5,
+        ]
+    }
+
+    fn to_full(&self, p: [f64; 2]) -> [f64; 2] {
+        [
+            (p[0] + 0.5) * self.scale - 0.5,
+            (p[1] + 0.5) * self.scale - 0.5,
+        ]
+    }
+}
+
 /// Refine a pot centre from the rim edges around `guess` (full-res px);
 /// `r` is the expected rim radius (full-res px).
 pub fn refine_centre(
-    bgr: &Mat,
+    edges: &RimEdges,
     m: &Masks,
     guess: [f64; 2],
     r: f64,
     (sx, sy): (f64, f64),
 ) -> Result<Option<Rim>, DetectError> {
-    fit_rim(bgr, Some(m), guess, r, (sx, sy), 3)
+    fit_rim(edges, Some(m), guess, r, (sx, sy), 3)
 }
 
 fn fit_rim(
-    bgr: &Mat,
+    im: &RimEdges,
     m: Option<&Masks>,
-    guess: [f64; 2],
-    r: f64,
+    guess_full: [f64; 2],
+    r_full: f64,
     (sx, sy): (f64, f64),
     min_octants: u32,
 ) -> Result<Option<Rim>, DetectError> {
-    let (w, h) = (bgr.cols(), bgr.rows());
+    let (w, h) = (im.w as i32, im.h as i32);
+    if w < 8 || h < 8 {
+        return Ok(None);
+    }
+    let guess = im.to_edge(guess_full);
+    let r = r_full / im.scale;
     let reach = 1.95 * r + 2.0;
     let x0 = ((guess[0] - reach).floor() as i32).clamp(0, w - 1);
     let y0 = ((guess[1] - reach).floor() as i32).clamp(0, h - 1);
@@ -60,49 +159,6 @@ fn fit_rim(
     if x1 - x0 < 8 || y1 - y0 < 8 {
         return Ok(None);
     }
-    let rect = Rect::new(x0, y0, x1 - x0 + 1, y1 - y0 + 1);
-    let roi = Mat::roi(bgr, rect)?;
-    let mut grey = Mat::default();
-    imgproc::cvt_color(&roi, &mut grey, imgproc::COLOR_BGR2GRAY, 0)?;
-    let mut blur = Mat::default();
-    imgproc::gaussian_blur(
-        &grey,
-        &mut blur,
-        core::Size::new(5, 5),
-        1.2,
-        1.2,
-        core::BORDER_REPLICATE,
-    )?;
-    let mut edges = Mat::default();
-    imgproc::canny(&blur, &mut edges, 25.0, 70.0, 3, true)?;
-    let mut gx = Mat::default();
-    let mut gy = Mat::default();
-    imgproc::sobel(
-        &blur,
-        &mut gx,
-        CV_16S,
-        1,
-        0,
-        3,
-        1.0,
-        0.0,
-        core::BORDER_REPLICATE,
-    )?;
-    imgproc::sobel(
-        &blur,
-        &mut gy,
-        CV_16S,
-        0,
-        1,
-        3,
-        1.0,
-        0.0,
-        core::BORDER_REPLICATE,
-    )?;
-    let rw = rect.width as usize;
-    let e = edges.data_bytes()?;
-    let gxs = gx.data_typed::<i16>()?;
-    let gys = gy.data_typed::<i16>()?;
     let canopy = match m {
         Some(m) => Some((
             m.canopy.data_bytes()?,
@@ -111,22 +167,24 @@ fn fit_rim(
         )),
         None => None,
     };
+    // Edge-image px to working px (the canopy mask's grid).
+    let (ex, ey) = (im.scale / sx, im.scale / sy);
     // Edge pixels off the canopy, with their unit gradient.
     let mut edge_pts: Vec<(f64, f64, f64, f64)> = Vec::new();
-    for (i, v) in e.iter().enumerate() {
-        if *v == 0 {
+    for (lx, ly) in (y0..=y1).flat_map(|y| (x0..=x1).map(move |x| (x as usize, y as usize))) {
+        let i = ly * im.w + lx;
+        if im.edges[i] == 0 {
             continue;
         }
-        let (lx, ly) = (i % rw, i / rw);
-        let (u, vv) = ((lx as i32 + x0) as f64, (ly as i32 + y0) as f64);
-        let (g0, g1) = (f64::from(gxs[i]), f64::from(gys[i]));
+        let (u, vv) = (lx as f64, ly as f64);
+        let (g0, g1) = (f64::from(im.gx[i]), f64::from(im.gy[i]));
         let gn = g0.hypot(g1);
         if gn < 1.0 {
             continue;
         }
         if let Some((c, cw, ch)) = canopy {
-            let cx = (((u + 0.5) / sx) as usize).min(cw - 1);
-            let cy = (((vv + 0.5) / sy) as usize).min(ch - 1);
+            let cx = (((u + 0.5) * ex) as usize).min(cw - 1);
+            let cy = (((vv + 0.5) * ey) as usize).min(ch - 1);
             let near = |x: usize, y: usize| c[y * cw + x] != 0;
             if near(cx, cy)
                 || near(cx.saturating_sub(1), cy)
@@ -201,8 +259,8 @@ fn fit_rim(
         return Ok(None);
     }
     Ok(Some(Rim {
-        center: [c.0, c.1],
-        radius: c.2,
+        center: im.to_full([c.0, c.1]),
+        radius: c.2 * im.scale,
         coverage,
         support,
     }))
@@ -327,7 +385,7 @@ fn kasa(pts: &[(f64, f64)], w: &[f64]) -> Option<(f64, f64, f64)> {
 /// Empty pots: rims (Hough circles at working resolution, then the rim fit
 /// at full resolution) with almost no canopy inside and no plant nearby.
 pub fn empty_pots(
-    bgr: &Mat,
+    edges: &RimEdges,
     small: &Mat,
     m: &Masks,
     seg: &Segmentation,
@@ -388,7 +446,7 @@ pub fn empty_pots(
         {
             continue;
         }
-        let Some(rim) = fit_rim(bgr, None, full, cr * s, (sx, sy), 5)? else {
+        let Some(rim) = fit_rim(edges, None, full, cr * s, (sx, sy), 5)? else {
             continue;
         };
         if out
