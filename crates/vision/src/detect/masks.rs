@@ -89,6 +89,31 @@ pub fn excess_green(bgr: &Mat) -> Result<Mat, DetectError> {
     Ok(e8)
 }
 
+/// The connected components (8-connected) of `mask` that have at least one
+/// pixel in `marker`.
+pub fn keep_components_touching(mask: &Mat, marker: &Mat) -> Result<Mat, DetectError> {
+    let mut labels = Mat::default();
+    let n = imgproc::connected_components(mask, &mut labels, 8, core::CV_32S)?;
+    if n <= 1 {
+        return Ok(mask.clone());
+    }
+    let lab = labels.data_typed::<i32>()?;
+    let mk = marker.data_bytes()?;
+    let mut keep = vec![false; n.max(0) as usize];
+    for (l, m) in lab.iter().zip(mk) {
+        if *m != 0 && *l > 0 {
+            keep[*l as usize] = true;
+        }
+    }
+    let mut out = mask.clone();
+    for (o, l) in out.data_bytes_mut()?.iter_mut().zip(lab) {
+        if *l > 0 && !keep[*l as usize] {
+            *o = 0;
+        }
+    }
+    Ok(out)
+}
+
 /// Greenness from CIELAB a*: `128 + 4 (128 - a)` saturated to 8 bits (a
 /// neutral pixel is 128, a leaf about 190-255).
 pub fn greenness(bgr: &Mat) -> Result<Mat, DetectError> {
@@ -162,6 +187,10 @@ pub fn compute(small: &Mat, p: &DetectParams) -> Result<Masks, DetectError> {
     let mut leaf = Mat::default();
     core::bitwise_and(&by_exg, &by_a, &mut leaf, &core::no_array())?;
     let leaf = morph(&leaf, imgproc::MORPH_OPEN, 1)?;
+    // Green plastic pots are as green as leaves; their rims and walls are
+    // rings a few pixels thin. Leaf components with no part thicker than a
+    // 5 px disc are dropped (a reconstruction by connected components).
+    let leaf = keep_components_touching(&leaf, &morph(&leaf, imgproc::MORPH_OPEN, 2)?)?;
 
     let flower_raw = flower_colours(small)?;
     // Flowers count only within reach of leaves.
@@ -264,4 +293,45 @@ pub fn estimate_pot_radius(m: &Masks) -> Result<Option<f64>, DetectError> {
         .collect();
     nn.sort_by(f64::total_cmp);
     Ok(Some((0.42 * nn[nn.len() / 2]).max(by_size).max(3.0)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A thin green ring (an empty green pot's rim) vanishes; a leaf blob,
+    /// thin parts included, stays whole.
+    #[test]
+    fn thin_rings_go_and_blobs_stay() {
+        let mut m = Mat::new_rows_cols_with_default(80, 160, CV_8U, Scalar::all(0.0)).unwrap();
+        let white = Scalar::all(255.0);
+        imgproc::circle(&mut m, Point::new(40, 40), 25, white, 2, imgproc::LINE_8, 0).unwrap();
+        imgproc::circle(
+            &mut m,
+            Point::new(115, 40),
+            15,
+            white,
+            -1,
+            imgproc::LINE_8,
+            0,
+        )
+        .unwrap();
+        // A thin stalk attached to the blob.
+        imgproc::line(
+            &mut m,
+            Point::new(115, 40),
+            Point::new(155, 75),
+            white,
+            1,
+            imgproc::LINE_8,
+            0,
+        )
+        .unwrap();
+        let core = morph(&m, imgproc::MORPH_OPEN, 2).unwrap();
+        let kept = keep_components_touching(&m, &core).unwrap();
+        let px = |x: i32, y: i32| *kept.at_2d::<u8>(y, x).unwrap();
+        assert_eq!(px(65, 40), 0, "ring pixel kept");
+        assert_eq!(px(115, 40), 255, "blob lost");
+        assert_eq!(px(155, 75), 255, "the blob's stalk lost");
+    }
 }

@@ -94,18 +94,43 @@ pub fn measure_all(
             0.5 * edges.frame_size[1] - 0.5,
         ]);
     let min_radial = 4.0 * r * s;
-    let mut rims = Vec::with_capacity(kept.len());
-    let mut samples = Vec::new();
-    for c in &raw {
-        let guess = parallax::toward_stem(*c, pp, p.canopy_parallax);
-        let rim = pot::refine_centre(edges, m, guess, r * s, (sx, sy))?;
-        if let Some(f) = &rim {
-            samples.extend(parallax::sample(*c, f.center, pp, min_radial));
+    let fit_all = |r_full: f64, k: f64| -> Result<Vec<Option<pot::Rim>>, DetectError> {
+        raw.iter()
+            .map(|c| {
+                pot::refine_centre(edges, m, parallax::toward_stem(*c, pp, k), r_full, (sx, sy))
+            })
+            .collect()
+    };
+    let mut rims = fit_all(r * s, p.canopy_parallax)?;
+    // The frame's own rim radius: the pots of one pallet are alike, and a
+    // rim fitted far from their size is usually a canopy's or a shadow's
+    // edge. With at least three well-supported rims, every plant is fitted
+    // again around their median.
+    let mut radii: Vec<f64> = rims
+        .iter()
+        .flatten()
+        .filter(|f| f.coverage >= 5)
+        .map(|f| f.radius)
+        .collect();
+    let mut r_frame = r * s;
+    if radii.len() >= 3 {
+        radii.sort_by(f64::total_cmp);
+        let med = radii[radii.len() / 2];
+        if (med / (r * s) - 1.0).abs() > 0.08 {
+            r_frame = med;
+            rims = fit_all(r_frame, p.canopy_parallax)?;
         }
-        rims.push(rim);
     }
     // The frame's own parallax from the fitted rims; plants without a rim
     // get a second try from the better guess.
+    let samples: Vec<f64> = raw
+        .iter()
+        .zip(&rims)
+        .filter_map(|(c, f)| {
+            f.as_ref()
+                .and_then(|f| parallax::sample(*c, f.center, pp, min_radial))
+        })
+        .collect();
     let k_frame = if p.estimate_parallax {
         parallax::estimate(&samples, 3).unwrap_or(p.canopy_parallax)
     } else {
@@ -115,7 +140,7 @@ pub fn measure_all(
         for (i, c) in raw.iter().enumerate() {
             if rims[i].is_none() {
                 let guess = parallax::toward_stem(*c, pp, k_frame);
-                rims[i] = pot::refine_centre(edges, m, guess, r * s, (sx, sy))?;
+                rims[i] = pot::refine_centre(edges, m, guess, r_frame, (sx, sy))?;
             }
         }
     }
