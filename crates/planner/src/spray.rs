@@ -176,11 +176,16 @@ fn candidate(
     }
     let at = |p: Yz, x: f64| Position::new(x, p.y, p.z);
     // The column must be reachable from the bottom to above the canopy.
-    cell.ik(&at(e, top_x + cl.margin))
-        .map_err(|err| format!("entry column at {phi:.0} deg unreachable: {err}"))?;
-    let mut inner = vec![cell
-        .waypoint(at(e, x_ul), Action::Move, Phase::Descend)
-        .map_err(|err| format!("entry at {phi:.0} deg unreachable: {err}"))?];
+    // One IK for the bottom; the top shares its u1, u2 (the column check
+    // reports first, as when both went through the IK).
+    let bottom = cell.waypoint(at(e, x_ul), Action::Move, Phase::Descend);
+    let top = match &bottom {
+        Ok(b) => cell.waypoint_on_column(b, top_x + cl.margin, Action::Move, Phase::Approach),
+        Err(_) => cell.waypoint(at(e, top_x + cl.margin), Action::Move, Phase::Approach),
+    };
+    top.map_err(|err| format!("entry column at {phi:.0} deg unreachable: {err}"))?;
+    let mut inner =
+        vec![bottom.map_err(|err| format!("entry at {phi:.0} deg unreachable: {err}"))?];
     // Spray ring points, each pulled in to clear overhanging neighbours.
     let k = sp.azimuths;
     let mut ring_pts = Vec::with_capacity(k);
@@ -251,9 +256,18 @@ fn candidate(
         } else {
             Phase::Work
         };
-        let mut w = cell
-            .waypoint(at(p, x_ul), action, phase)
-            .map_err(|err| format!("spray point unreachable: {err}"))?;
+        // The ring closes on its first point: same place, same commands.
+        let mut w = match inner.get(1).filter(|f| i > 0 && f.position == at(p, x_ul)) {
+            Some(f) => Waypoint {
+                action,
+                phase,
+                pulse_ms: None,
+                ..f.clone()
+            },
+            None => cell
+                .waypoint(at(p, x_ul), action, phase)
+                .map_err(|err| format!("spray point unreachable: {err}"))?,
+        };
         if action == Action::Spray {
             w.pulse_ms = Some(sp.pulse_ms);
         }

@@ -153,6 +153,38 @@ impl Cell<'_> {
         })
     }
 
+    /// The waypoint at height `x` on the vertical column through `base`:
+    /// the same as [`Cell::waypoint`] there (the same u1, u2, since they
+    /// depend on y, z alone, and u3 linear in x, inside the box), without
+    /// another IK.
+    pub fn waypoint_on_column(
+        &self,
+        base: &Waypoint,
+        x: f64,
+        action: Action,
+        phase: Phase,
+    ) -> Result<Waypoint, String> {
+        let position = Position::new(x, base.position.y, base.position.z);
+        // d3 = -x - z3 and u3 = d3 / k3, as the IK computes them.
+        let u3 = (-x - self.tool.z3) / self.robot.k3;
+        let u = [base.commands[0], base.commands[1], u3];
+        if !x.is_finite() || self.robot.check_box(u).is_err() {
+            // Out of reach: the IK's own answer and message.
+            return self.waypoint(position, action, phase);
+        }
+        Ok(Waypoint {
+            position,
+            commands: [
+                u[0],
+                u[1],
+                u3.clamp(self.robot.u_min[2], self.robot.u_max[2]),
+            ],
+            action,
+            phase,
+            pulse_ms: None,
+        })
+    }
+
     /// Sum of rest-to-rest move times along waypoints (s).
     pub fn path_s(&self, w: &[Waypoint]) -> f64 {
         w.windows(2)
