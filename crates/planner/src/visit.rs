@@ -248,3 +248,42 @@ pub fn angle_between(a: f64, b: f64) -> f64 {
     let d = (a - b).rem_euclid(360.0);
     d.min(360.0 - d)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::timer::TrajectoryTimer;
+
+    #[test]
+    fn a_column_waypoint_equals_the_ik_one_at_every_height() {
+        let robot = RobotModel::nominal();
+        let clearance = Clearance::new(&[], 10.0, 5.0);
+        let timer = TrajectoryTimer::default();
+        let cell = Cell {
+            robot: &robot,
+            tool: robot.tool("sprayer").unwrap().offset,
+            timer: &timer,
+            clearance: &clearance,
+        };
+        let mut checked = (0, 0);
+        for (y, z) in [(0.0, 900.0), (-150.0, 1100.0), (200.0, 700.0)] {
+            let Ok(base) = cell.waypoint(Position::new(-500.0, y, z), Action::Move, Phase::Descend)
+            else {
+                continue;
+            };
+            for k in 0..200 {
+                // From well below to well above the tool's reach.
+                let x = -1200.0 + 6.0 * k as f64;
+                let got = cell.waypoint_on_column(&base, x, Action::Spray, Phase::Work);
+                let want = cell.waypoint(Position::new(x, y, z), Action::Spray, Phase::Work);
+                assert_eq!(got, want, "y {y} z {z} x {x}");
+                if want.is_ok() {
+                    checked.0 += 1;
+                } else {
+                    checked.1 += 1;
+                }
+            }
+        }
+        assert!(checked.0 > 50 && checked.1 > 50, "{checked:?}");
+    }
+}
