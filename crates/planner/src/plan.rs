@@ -254,6 +254,7 @@ fn knn(pts: &[Yz], k: usize) -> Vec<Vec<u32>> {
     }
     let mut out = Vec::with_capacity(n);
     let mut cand: Vec<(f64, u32)> = Vec::new();
+    let by_dist = |a: &(f64, u32), b: &(f64, u32)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
     for (i, p) in pts.iter().enumerate() {
         let cy = (((p.y - y0) / cell) as isize).min(gy as isize - 1);
         let cz = (((p.z - z0) / cell) as isize).min(gz as isize - 1);
@@ -279,16 +280,21 @@ fn knn(pts: &[Yz], k: usize) -> Vec<Vec<u32>> {
             // Everything within `ring * cell` has been seen.
             let enough = k == 0
                 || cand.len() >= k && {
-                    cand.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-                    cand[k.saturating_sub(1)].0 <= ring as f64 * cell
+                    cand.select_nth_unstable_by(k - 1, by_dist);
+                    cand[k - 1].0 <= ring as f64 * cell
                 };
             if enough || (ring as usize > gy.max(gz)) {
                 break;
             }
             ring += 1;
         }
-        cand.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-        out.push(cand.iter().take(k).map(|x| x.1).collect());
+        // The k nearest (ties by index), in order.
+        if cand.len() > k && k > 0 {
+            cand.select_nth_unstable_by(k - 1, by_dist);
+        }
+        cand.truncate(k);
+        cand.sort_unstable_by(by_dist);
+        out.push(cand.iter().map(|x| x.1).collect());
     }
     out
 }
@@ -640,4 +646,38 @@ fn home_waypoint(cell: &Cell<'_>, p: &PlanParams) -> Result<Waypoint, PlanError>
     ));
     cell.waypoint(pos, Action::Move, Phase::Approach)
         .map_err(|e| PlanError::Home(format!("home {pos:?} unreachable: {e}")))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::{prop, prop_assert_eq, proptest, ProptestConfig};
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(128))]
+
+        /// The grid's k nearest are exactly a full sort's (ties by index),
+        /// for clustered, spread-out and duplicate points alike.
+        #[test]
+        fn knn_equals_brute_force(pts in prop::collection::vec((0.0f64..3000.0, 0.0f64..300.0, 0u8..8), 1..80), k in 0usize..14) {
+            let pts: Vec<Yz> = pts
+                .into_iter()
+                .map(|(y, z, s)| match s {
+                    0 => Yz::new(y * 50.0, z),           // far out
+                    1 => Yz::new(100.0, 100.0),          // duplicates
+                    _ => Yz::new(y, z),
+                })
+                .collect();
+            let got = knn(&pts, k);
+            for (i, p) in pts.iter().enumerate() {
+                let mut all: Vec<(f64, u32)> = (0..pts.len() as u32)
+                    .filter(|&j| j as usize != i)
+                    .map(|j| (pts[j as usize].dist(*p), j))
+                    .collect();
+                all.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+                let want: Vec<u32> = all.iter().take(k).map(|x| x.1).collect();
+                prop_assert_eq!(&got[i], &want, "point {}", i);
+            }
+        }
+    }
 }
