@@ -136,20 +136,30 @@ pub fn plan_survey(
                 .push((r, k));
         }
     }
+    // Neighbouring samples mostly fall in the same view: try the view that
+    // covered the last one first (only the speed depends on the order).
+    let mut last: Option<(usize, usize)> = None;
     let mut covered: Vec<bool> = samples
         .iter()
         .map(|p| {
+            let sees = |(r, k): (usize, usize)| {
+                let (pose, view) = &rows[r][k];
+                near(pose, *p) && in_core(view, *p)
+            };
+            if last.is_some_and(sees) {
+                return true;
+            }
             let (by, bz) = bucket(*p);
-            (by - 1..=by + 1).any(|gy| {
-                (bz - 1..=bz + 1).any(|gz| {
-                    buckets.get(&(gy, gz)).is_some_and(|v| {
-                        v.iter().any(|&(r, k)| {
-                            let (pose, view) = &rows[r][k];
-                            near(pose, *p) && in_core(view, *p)
-                        })
-                    })
-                })
-            })
+            let found = (by - 1..=by + 1)
+                .flat_map(|gy| (bz - 1..=bz + 1).map(move |gz| (gy, gz)))
+                .filter_map(|g| buckets.get(&g))
+                .flatten()
+                .copied()
+                .find(|&rk| sees(rk));
+            if found.is_some() {
+                last = found;
+            }
+            found.is_some()
         })
         .collect();
     // Repair: a pose on the first uncovered sample, while it helps.
