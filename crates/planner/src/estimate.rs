@@ -16,7 +16,7 @@ use crate::visit::{Candidate, Cell, Column};
 pub fn choose_directions(
     cell: &Cell<'_>,
     home: &Column,
-    plants: &[Vec<Candidate>],
+    plants: &[&[Candidate]],
     order: &[usize],
 ) -> (f64, Vec<usize>) {
     if order.is_empty() {
@@ -28,7 +28,7 @@ pub fn choose_directions(
         .collect();
     let mut back: Vec<Vec<usize>> = vec![vec![0; best.len()]];
     for w in order.windows(2) {
-        let (prev, cur) = (&plants[w[0]], &plants[w[1]]);
+        let (prev, cur) = (plants[w[0]], plants[w[1]]);
         let mut nb = Vec::with_capacity(cur.len());
         let mut nback = Vec::with_capacity(cur.len());
         for c in cur {
@@ -47,7 +47,7 @@ pub fn choose_directions(
         best = nb;
         back.push(nback);
     }
-    let last = &plants[order[order.len() - 1]];
+    let last = plants[order[order.len() - 1]];
     let (mut bv, mut bi) = (f64::INFINITY, 0);
     for (i, c) in last.iter().enumerate() {
         let v = best[i] + cell.transit_s(&c.column(), home);

@@ -450,7 +450,7 @@ pub fn plan(input: &PlanInput<'_>) -> Result<Plan, PlanError> {
         kicks = stats.kicks,
         "search"
     );
-    let plants: Vec<Vec<Candidate>> = feasible.iter().map(|f| f.candidates.clone()).collect();
+    let plants: Vec<&[Candidate]> = feasible.iter().map(|f| f.candidates.as_slice()).collect();
     let to_order =
         |t: &[usize]| -> Vec<usize> { t.iter().filter(|&&x| x != 0).map(|&x| x - 1).collect() };
     let serp_order = to_order(&serp);
