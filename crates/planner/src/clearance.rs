@@ -138,10 +138,10 @@ impl Grid {
         if obstacles.is_empty() {
             (y0, y1, z0, z1) = (0.0, 0.0, 0.0, 0.0);
         }
-        // Cells of about a footprint's radius; coarser when the plants are
+        // Cells of a footprint's diameter; coarser when the plants are
         // so spread out that the grid would hold far more cells than plants
         // (the cell size only changes the speed, never an answer).
-        let mut cell = reach.max(1.0);
+        let mut cell = (2.0 * reach).max(1.0);
         let cells = |cell: f64| ((y1 - y0) / cell + 1.0) * ((z1 - z0) / cell + 1.0);
         let cap = 4.0 * obstacles.len() as f64 + 64.0;
         while cells(cell) > cap {
