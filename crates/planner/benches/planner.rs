@@ -64,7 +64,7 @@ fn quality() {
                 start,
                 SearchOptions {
                     seed: params.order.seed,
-                    max_kicks: params.order.max_kicks,
+                    max_kicks: params.order.kicks(c.len() - 1),
                     time_budget_ms: params.order.time_budget_ms,
                 },
             );
@@ -81,11 +81,14 @@ fn quality() {
         100.0 * worst
     );
     // Larger pallets: default search against a long multi-start reference.
-    for (n, seed) in [(100usize, 7u64), (300, 8), (1000, 9)] {
+    for (n, seed) in [(100usize, 7u64), (300, 8), (1000, 9), (3000, 10)] {
         let (map, pallet, robot) = synthetic::pallet(n, seed);
         let params = synthetic_params(pallet);
+        let mut kicks = 0;
         let (got, reference) =
             with_tour_costs(&input(&map, &params, &robot, Task::Spray), |c, start| {
+                // The planner's own kick count for this pallet.
+                kicks = params.order.kicks(c.len() - 1);
                 let o = |seed, kicks| SearchOptions {
                     seed,
                     max_kicks: kicks,
@@ -93,30 +96,22 @@ fn quality() {
                 };
                 let got = tour_cost(
                     c,
-                    &optimise(
-                        c,
-                        start.clone(),
-                        o(params.order.seed, params.order.max_kicks),
-                    )
-                    .0,
+                    &optimise(c, start.clone(), o(params.order.seed, kicks)).0,
                 );
                 let mut best = f64::INFINITY;
                 for s in 0..4 {
-                    let t = optimise(c, start.clone(), o(1000 + s, 10 * params.order.max_kicks)).0;
+                    let t = optimise(c, start.clone(), o(1000 + s, 10 * kicks)).0;
                     best = best.min(tour_cost(c, &t));
                 }
                 // The greedy start and the serpentine are references too.
                 let serp = order::serpentine(c, 200.0);
-                best = best.min(tour_cost(
-                    c,
-                    &optimise(c, serp, o(77, 10 * params.order.max_kicks)).0,
-                ));
+                best = best.min(tour_cost(c, &optimise(c, serp, o(77, 10 * kicks)).0));
                 (got, best)
             })
             .expect("plan");
         println!(
-            "quality N={n}: default search {got:.1} s, reference (best of 5 runs x {} kicks) {reference:.1} s, gap {:.2} %",
-            10 * params.order.max_kicks,
+            "quality N={n}: default search ({kicks} kicks) {got:.1} s, reference (best of 5 runs x {} kicks) {reference:.1} s, gap {:.2} %",
+            10 * kicks,
             100.0 * (got / reference - 1.0)
         );
     }

@@ -216,7 +216,12 @@ impl Default for DispenserParams {
 pub struct OrderParams {
     /// Seed of the random kicks.
     pub seed: u64,
-    /// Iterated-local-search kicks (the bound that makes results repeatable).
+    /// Iterated-local-search kicks per plant: the kick count grows with the
+    /// pallet, between `min_kicks` and `max_kicks` (see [`OrderParams::kicks`]).
+    pub kicks_per_plant: f64,
+    /// Fewest kicks, however small the pallet.
+    pub min_kicks: usize,
+    /// Most kicks (the bound that makes results repeatable, with the seed).
     pub max_kicks: usize,
     /// Wall-clock cap (ms): a safety cap only; if hit, the plan says so.
     pub time_budget_ms: u64,
@@ -228,10 +233,27 @@ impl Default for OrderParams {
     fn default() -> Self {
         Self {
             seed: 1,
-            max_kicks: 2000,
+            kicks_per_plant: 2.0,
+            min_kicks: 2000,
+            max_kicks: 20_000,
             time_budget_ms: 1500,
             neighbours: 10,
         }
+    }
+}
+
+impl OrderParams {
+    /// The kicks for a pallet of `plants` plants: `kicks_per_plant` each,
+    /// at least `min_kicks`, at most `max_kicks` (the cap wins). A count,
+    /// never a clock, so the tour depends on the inputs and the seed alone.
+    pub fn kicks(&self, plants: usize) -> usize {
+        let scaled = (self.kicks_per_plant * plants as f64).round();
+        let scaled = if scaled.is_finite() && scaled > 0.0 {
+            scaled.min(usize::MAX as f64) as usize
+        } else {
+            0
+        };
+        scaled.max(self.min_kicks).min(self.max_kicks)
     }
 }
 
@@ -415,6 +437,7 @@ impl PlanParams {
         }
         pos("dispenser.step_rate_hz", d.step_rate_hz)?;
         nonneg("dispenser.settle_ms", d.settle_ms)?;
+        nonneg("order.kicks_per_plant", self.order.kicks_per_plant)?;
         if self.order.neighbours < 2 {
             return Err(bad("order.neighbours", "must be >= 2".into()));
         }
@@ -458,6 +481,28 @@ impl PlanParams {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn kicks_grow_with_the_pallet_between_the_bounds() {
+        let o = OrderParams::default();
+        assert_eq!(o.kicks(0), 2000);
+        assert_eq!(o.kicks(12), 2000);
+        assert_eq!(o.kicks(1000), 2000);
+        assert_eq!(o.kicks(3000), 6000);
+        assert_eq!(o.kicks(10_000), 20_000);
+        assert_eq!(o.kicks(1_000_000), 20_000);
+        // The cap wins over the floor.
+        let capped = OrderParams {
+            max_kicks: 200,
+            ..o.clone()
+        };
+        assert_eq!(capped.kicks(5000), 200);
+        let none = OrderParams {
+            kicks_per_plant: 0.0,
+            ..o
+        };
+        assert_eq!(none.kicks(5000), 2000);
+    }
+
     use super::*;
 
     #[test]

@@ -440,7 +440,7 @@ pub fn plan(input: &PlanInput<'_>) -> Result<Plan, PlanError> {
         start,
         SearchOptions {
             seed: p.order.seed,
-            max_kicks: p.order.max_kicks,
+            max_kicks: p.order.kicks(feasible.len()),
             time_budget_ms: p.order.time_budget_ms,
         },
     );
