@@ -455,14 +455,14 @@ impl<'a> Tour<'a> {
                         for rev in [false, true] {
                             let (first, last) = if rev { (ea_, sa_) } else { (sa_, ea_) };
                             // a must end up next to b: one new edge is a-b itself.
-                            let (x, y, left) = if u == b && first == a {
-                                (last, v, false)
+                            let (x, y) = if u == b && first == a {
+                                (last, v)
                             } else if v == b && last == a {
-                                (u, first, true)
+                                (u, first)
                             } else {
                                 continue;
                             };
-                            let with = |w: f64| if left { w + g } else { g + w } - self.edge(q);
+                            let with = |w: f64| g + w - self.edge(q);
                             let add = match c.cost_or_floor(x, y) {
                                 Ok(v) => with(v),
                                 Err(floor) if with(floor) - gain >= -EPS => continue,
