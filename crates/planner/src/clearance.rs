@@ -189,8 +189,8 @@ impl Grid {
     /// The (unclamped) cell of a point.
     fn key(&self, p: Yz) -> (i64, i64) {
         (
-            ((p.y - self.origin.y) / self.cell).floor() as i64,
-            ((p.z - self.origin.z) / self.cell).floor() as i64,
+            floor_i64((p.y - self.origin.y) / self.cell),
+            floor_i64((p.z - self.origin.z) / self.cell),
         )
     }
 
@@ -222,8 +222,8 @@ impl Grid {
     /// rounding), each once.
     fn along(&self, a: Yz, b: Yz, mut f: impl FnMut(usize)) {
         let r = self.reach + 1e-9 * (self.cell + self.reach) + 1e-9;
-        let gy0 = ((a.y.min(b.y) - r - self.origin.y) / self.cell).floor() as i64;
-        let gy1 = ((a.y.max(b.y) + r - self.origin.y) / self.cell).floor() as i64;
+        let gy0 = floor_i64((a.y.min(b.y) - r - self.origin.y) / self.cell);
+        let gy1 = floor_i64((a.y.max(b.y) + r - self.origin.y) / self.cell);
         let dy = b.y - a.y;
         for gy in gy0.max(0)..=gy1.min(self.ny - 1) {
             // The part of the segment within `r` of this row's band of y.
@@ -236,8 +236,8 @@ impl Grid {
                 (ta.min(tb).clamp(0.0, 1.0), ta.max(tb).clamp(0.0, 1.0))
             };
             let (za, zb) = (a.z + t0 * (b.z - a.z), a.z + t1 * (b.z - a.z));
-            let gz0 = ((za.min(zb) - r - self.origin.z) / self.cell).floor() as i64;
-            let gz1 = ((za.max(zb) + r - self.origin.z) / self.cell).floor() as i64;
+            let gz0 = floor_i64((za.min(zb) - r - self.origin.z) / self.cell);
+            let gz1 = floor_i64((za.max(zb) + r - self.origin.z) / self.cell);
             for k in self.row(gy, gz0, gz1) {
                 f(k);
             }
@@ -350,6 +350,17 @@ impl Clearance {
         });
         out.sort_unstable();
         out
+    }
+}
+
+/// `v.floor() as i64` without the library call (x86-64's baseline has no
+/// rounding instruction): the same for every f64, NaN and infinities included.
+fn floor_i64(v: f64) -> i64 {
+    let t = v as i64;
+    if (t as f64) > v {
+        t.saturating_sub(1)
+    } else {
+        t
     }
 }
 
@@ -521,6 +532,36 @@ mod tests {
             .filter(|&i| seg_point_dist(a, b, c.obstacles[i].centre) < c.obstacles[i].inflated_r)
             .map(|i| c.obstacles[i].top_x + c.margin)
             .reduce(f64::max)
+    }
+
+    #[test]
+    fn floor_i64_is_floor() {
+        for v in [
+            0.0,
+            -0.0,
+            0.5,
+            -0.5,
+            1.0,
+            -1.0,
+            2.999,
+            -2.999,
+            1e15 + 0.5,
+            -1e15 - 0.5,
+            9.3e18,
+            -9.3e18,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+            f64::MIN_POSITIVE,
+            -f64::MIN_POSITIVE,
+        ] {
+            assert_eq!(floor_i64(v), v.floor() as i64, "{v}");
+        }
+        let mut x = -1000.0;
+        while x < 1000.0 {
+            assert_eq!(floor_i64(x), x.floor() as i64, "{x}");
+            x += 0.37;
+        }
     }
 
     #[test]
