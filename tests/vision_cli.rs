@@ -279,3 +279,97 @@ fn calibrate_recovers_a_simulated_mount_and_writes_a_camera_file() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("obs.csv line 1"));
 }
+
+#[test]
+fn calibrate_recovers_intrinsics_from_chessboard_views() {
+    use serra_vision::camera_model::CameraModel;
+    let dir = tempfile::tempdir().unwrap();
+    let views = dir.path().join("views");
+    let (a, b) = (dir.path().join("a.toml"), dir.path().join("b.toml"));
+    // Views rendered through a camera unlike the nominal one, then the
+    // folder path on the written files.
+    let out = serra(&[
+        "vision",
+        "calibrate",
+        "--simulate-chessboard",
+        "--save-views",
+        views.to_str().unwrap(),
+        "--out",
+        a.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let mut truth = CameraModel::nominal().scaled_to(640, 480);
+    truth.intrinsics.fx *= 1.03;
+    truth.intrinsics.cx += 7.0;
+    truth.intrinsics.cy -= 5.0;
+    truth.distortion.k1 -= 0.02;
+    let fit = CameraModel::from_file(&a).expect("a camera file");
+    assert!(
+        (fit.intrinsics.fx / truth.intrinsics.fx - 1.0).abs() < 0.005,
+        "{:?}",
+        fit.intrinsics
+    );
+    assert!(
+        (fit.intrinsics.cx - truth.intrinsics.cx).abs() < 1.5,
+        "{:?}",
+        fit.intrinsics
+    );
+    assert!(
+        (fit.intrinsics.cy - truth.intrinsics.cy).abs() < 1.5,
+        "{:?}",
+        fit.intrinsics
+    );
+    assert!(
+        (fit.distortion.k1 - truth.distortion.k1).abs() < 0.01,
+        "{:?}",
+        fit.distortion
+    );
+    let out = serra(&[
+        "vision",
+        "calibrate",
+        "--chessboard",
+        views.to_str().unwrap(),
+        "--out",
+        b.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let again = CameraModel::from_file(&b).expect("a camera file");
+    assert!((again.intrinsics.fx - fit.intrinsics.fx).abs() < 0.05);
+    // Bad input: a square board, and a folder without enough views.
+    let out = serra(&[
+        "vision",
+        "calibrate",
+        "--simulate-chessboard",
+        "--board",
+        "7x7",
+        "--out",
+        b.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--board"));
+    let few = dir.path().join("few");
+    std::fs::create_dir_all(&few).unwrap();
+    write_pallet(&few.join("not_a_board.png"), 320, 240);
+    let out = serra(&[
+        "vision",
+        "calibrate",
+        "--chessboard",
+        few.to_str().unwrap(),
+        "--out",
+        b.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("at least 3 views") && err.contains("few"),
+        "{err}"
+    );
+}

@@ -17,6 +17,7 @@ use super::input_error;
 mod bench;
 mod calibrate;
 mod eval;
+mod intrinsics;
 
 /// Subcommands of `serra vision`.
 #[derive(clap::Subcommand)]

@@ -12,8 +12,8 @@
 //!    projection).
 //! 3. Solve by Levenberg-Marquardt (numeric Jacobian) for the mount offset
 //!    (x3, y3, z3) and yaw minimising the reprojection error; the
-//!    intrinsics stay (OpenCV's calibrateCamera on a chessboard does those
-//!    when images are given).
+//!    intrinsics stay (see [`crate::intrinsics`] for OpenCV's
+//!    calibrateCamera on chessboard views, run before this step).
 //! 4. Report the pixel scale at the bench and at canopy height through the
 //!    calibrated model, and the laser spot's triangulated height on the
 //!    bench (it must equal the bench height when the laser mount is right).

@@ -14,6 +14,7 @@ pub mod camera_model;
 pub mod detect;
 pub mod eval;
 pub mod ground_truth;
+pub mod intrinsics;
 pub mod laser;
 pub mod merge;
 pub mod plant_map;

@@ -37,6 +37,28 @@ pub struct CalibrateArgs {
     /// Image width of the simulated frames (height keeps 4:3).
     #[arg(long, default_value_t = 640)]
     pub width: u32,
+    /// Folder of chessboard views (PNG/JPEG) for the intrinsics (OpenCV
+    /// calibrateCamera); without it the intrinsics stay as in --camera.
+    /// Runs before the mount step, which then uses them.
+    #[arg(long)]
+    pub chessboard: Option<PathBuf>,
+    /// The chessboard's inner corners, COLSxROWS.
+    #[arg(long, default_value = "9x6")]
+    pub board: String,
+    /// The chessboard's square side (mm).
+    #[arg(long, default_value_t = 25.0)]
+    pub square_mm: f64,
+    /// Also fit the r^6 distortion term (k3; needs many wide views).
+    #[arg(long)]
+    pub with_k3: bool,
+    /// Prove the intrinsics step: render chessboard views through a camera
+    /// whose intrinsics differ from the starting one (fx +3 %, fy +2.8 %,
+    /// cx +7 px, cy -5 px, k1 -0.02, k2 +0.01; 640 x 480) and recover them.
+    #[arg(long, conflicts_with = "chessboard")]
+    pub simulate_chessboard: bool,
+    /// Write the simulated chessboard views into this folder (PNG).
+    #[arg(long, requires = "simulate_chessboard")]
+    pub save_views: Option<PathBuf>,
 }
 
 fn read_observations(path: &std::path::Path) -> anyhow::Result<Vec<TargetObservation>> {
@@ -75,6 +97,21 @@ pub fn run(a: CalibrateArgs) -> anyhow::Result<ExitCode> {
     let start = match &a.camera {
         Some(p) => load_camera(p)?,
         None => CameraModel::nominal(),
+    };
+    let board = if a.chessboard.is_some() || a.simulate_chessboard {
+        Some(
+            serra_vision::intrinsics::Chessboard::parse(&a.board, a.square_mm)
+                .map_err(|e| input_error(format!("--board/--square-mm: {e}")))?,
+        )
+    } else {
+        None
+    };
+    let start = match (&a.chessboard, &board) {
+        (Some(dir), Some(b)) => super::intrinsics::from_folder(&start, dir, b, a.with_k3)?,
+        (None, Some(b)) => {
+            super::intrinsics::simulate(&start, b, a.with_k3, a.save_views.as_deref())?
+        }
+        _ => start,
     };
     let robot = RobotModel::nominal();
     let model = if a.simulate {
@@ -127,7 +164,17 @@ pub fn run(a: CalibrateArgs) -> anyhow::Result<ExitCode> {
         r.fit.model
     } else {
         let Some(p) = &a.observations else {
-            return Err(input_error("give --observations FILE or --simulate"));
+            if board.is_some() {
+                // The intrinsics alone: the mount stays as it was.
+                let text = start.to_toml_string();
+                std::fs::write(&a.out, text)
+                    .with_context(|| format!("cannot write {}", a.out.display()))?;
+                println!("camera file written: {}", a.out.display());
+                return Ok(ExitCode::SUCCESS);
+            }
+            return Err(input_error(
+                "give --observations FILE or --simulate (the mount), --chessboard DIR or --simulate-chessboard (the intrinsics)",
+            ));
         };
         let obs = read_observations(p)?;
         let fit = calibration::fit_mount_robust(&start, &robot, &obs)
