@@ -322,6 +322,23 @@ impl Clearance {
         best
     }
 
+    /// The highest canopy top (plus the margin) among the plants whose
+    /// inflated footprints hold the point `p` well inside (by a relative
+    /// hair, so that every segment from `p` is sure to cross them, rounding
+    /// and all): never above [`Clearance::segment_clear_height`] of a
+    /// segment from `p`. `None` when there is none.
+    pub fn point_clear_height(&self, p: Yz) -> Option<f64> {
+        let mut best: Option<f64> = None;
+        self.grid.around(p, self.grid.reach, |k| {
+            let [y, z, r2] = self.grid.geo[k];
+            if p.dist2(Yz::new(y, z)) < r2 * (1.0 - 1e-9) {
+                let t = self.obstacles[self.grid.items[k] as usize].top_x + self.margin;
+                best = Some(best.map_or(t, |b: f64| b.max(t)));
+            }
+        });
+        best
+    }
+
     /// The first plant other than `own` that a horizontal move from `a` to
     /// `b` at height x runs into.
     pub fn segment_conflict(&self, a: Yz, b: Yz, x: f64, own: Option<usize>) -> Option<usize> {
@@ -389,7 +406,9 @@ fn seg_dist2(a: Yz, dy: f64, dz: f64, len2: f64, p: Yz) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use proptest::prelude::{prop, prop_assert_eq, proptest, ProptestConfig, Strategy};
+    use proptest::prelude::{
+        prop, prop_assert, prop_assert_eq, proptest, ProptestConfig, Strategy,
+    };
     use serra_motion::kinematics::Position;
 
     fn plant(id: &str, y: f64, z: f64, r: f64, h: f64) -> MappedPlant {
@@ -507,6 +526,10 @@ mod tests {
                 prop_assert_eq!(&got, &want, "point segment {:?}", a);
                 let want_h = want_height(&c, a, b);
                 prop_assert_eq!(c.segment_clear_height(a, b), want_h);
+                // The point's floor never exceeds a segment's height from it.
+                if let Some(f) = c.point_clear_height(a) {
+                    prop_assert!(want_h.is_some_and(|h| f <= h), "floor {} above {:?}", f, want_h);
+                }
                 for r in [0.0, 50.0, 300.0, 1000.0] {
                     let want: Vec<usize> = (0..c.obstacles.len())
                         .filter(|&i| c.obstacles[i].centre.dist(a) <= r)

@@ -121,8 +121,11 @@ struct CellCosts<'a> {
     k: usize,
     nb: Vec<u32>,
     nb_cost: Vec<f64>,
-    /// Every cost priced so far, the neighbour pairs' first.
-    memo: std::cell::RefCell<crate::clearance::FastMap<u64, f64>>,
+    /// Per node, the lowest height of any transit from it ([`Cell::floor_x`]).
+    floor_x: Vec<f64>,
+    /// Every cost priced so far (the neighbour pairs' first), and the
+    /// floors of pairs ruled out without pricing.
+    memo: std::cell::RefCell<crate::clearance::FastMap<u64, Priced>>,
 }
 
 impl<'a> CellCosts<'a> {
@@ -158,25 +161,35 @@ impl<'a> CellCosts<'a> {
         memo.reserve(nb.len());
         for a in 0..cols.len() {
             for i in a * k..(a + 1) * k {
-                memo.insert(pair_key(a, nb[i] as usize), nb_cost[i]);
+                memo.insert(pair_key(a, nb[i] as usize), Priced::Cost(nb_cost[i]));
             }
         }
+        let floor_x = cols.iter().map(|c| cell.floor_x(c)).collect();
         Self {
             cell,
             cols,
             k,
             nb,
             nb_cost,
+            floor_x,
             memo: std::cell::RefCell::new(memo),
         }
     }
 }
 
+/// What the memo holds for a pair: its cost, or only a floor of it.
+#[derive(Debug, Clone, Copy)]
+enum Priced {
+    Cost(f64),
+    Floor(f64),
+}
+
 impl CellCosts<'_> {
-    /// The cost if it has been priced (the neighbour pairs are priced up front).
-    fn known(&self, a: usize, b: usize) -> Option<f64> {
+    /// The cost if it has been priced (the neighbour pairs are priced up
+    /// front), else the floor if one has been worked out.
+    fn known(&self, a: usize, b: usize) -> Option<Priced> {
         if a == b {
-            return Some(0.0);
+            return Some(Priced::Cost(0.0));
         }
         self.memo.borrow().get(&pair_key(a, b)).copied()
     }
@@ -198,23 +211,36 @@ impl Costs for CellCosts<'_> {
         self.cols.len()
     }
     fn cost(&self, a: usize, b: usize) -> f64 {
-        if let Some(v) = self.known(a, b) {
+        if let Some(Priced::Cost(v)) = self.known(a, b) {
             return v;
         }
         let v = transit(self.cell, &self.cols, a, b);
-        self.memo.borrow_mut().insert(pair_key(a, b), v);
+        self.memo
+            .borrow_mut()
+            .insert(pair_key(a, b), Priced::Cost(v));
         v
     }
     fn cost_or_floor(&self, a: usize, b: usize) -> Result<f64, f64> {
-        if let Some(v) = self.known(a, b) {
-            return Ok(v);
+        match self.known(a, b) {
+            Some(Priced::Cost(v)) => return Ok(v),
+            Some(Priced::Floor(f)) => return Err(f),
+            None => {}
         }
         if !self.cell.timer.monotone() {
             return Ok(self.cost(a, b));
         }
         let (lo, hi) = (a.min(b), a.max(b));
+        let (fl, fh) = (self.floor_x[lo], self.floor_x[hi]);
         // A hair below, so that rounding never lifts it above the cost.
-        Err(self.cell.transit_floor_s(&self.cols[lo], &self.cols[hi]) * (1.0 - 1e-9))
+        let f = self
+            .cell
+            .transit_floor_s(&self.cols[lo], &self.cols[hi], fl, fh)
+            * (1.0 - 1e-9);
+        // Kept, as pairs ruled out once tend to come up again.
+        self.memo
+            .borrow_mut()
+            .insert(pair_key(a, b), Priced::Floor(f));
+        Err(f)
     }
     fn neighbours(&self, a: usize) -> &[u32] {
         &self.nb[a * self.k..(a + 1) * self.k]

@@ -207,13 +207,24 @@ impl Cell<'_> {
         self.transit_at_s(a, b, self.transit_height(a, b))
     }
 
+    /// The lowest transit height of any move from or to column `a`: its
+    /// bottom, and the canopies (plus margin) whose footprints hold the
+    /// column itself, since every move from it crosses them.
+    pub fn floor_x(&self, a: &Column) -> f64 {
+        match self.clearance.point_clear_height(a.at) {
+            Some(t) => a.low_x.max(t),
+            None => a.low_x,
+        }
+    }
+
     /// A lower bound of [`Cell::transit_s`] when the timer is
-    /// [`MoveTimer::monotone`]: the transit at the higher of the two column
-    /// bottoms, as if no canopy lay in between (the real transit height is
-    /// never lower, and a higher one only lengthens the rise and the
-    /// descent; the traverse does not depend on it). No clearance query.
-    pub fn transit_floor_s(&self, a: &Column, b: &Column) -> f64 {
-        self.transit_at_s(a, b, a.low_x.max(b.low_x))
+    /// [`MoveTimer::monotone`], from the columns' [`Cell::floor_x`]
+    /// (`floor_a`, `floor_b`): the transit at the higher of the two, as if
+    /// nothing else lay in between (the real transit height is never lower,
+    /// and a higher one only lengthens the rise and the descent; the
+    /// traverse does not depend on it). No segment query.
+    pub fn transit_floor_s(&self, a: &Column, b: &Column, floor_a: f64, floor_b: f64) -> f64 {
+        self.transit_at_s(a, b, floor_a.max(floor_b))
     }
 
     fn transit_at_s(&self, a: &Column, b: &Column, h: f64) -> f64 {
