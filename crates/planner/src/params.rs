@@ -233,7 +233,7 @@ impl Default for OrderParams {
     fn default() -> Self {
         Self {
             seed: 1,
-            kicks_per_plant: 2.0,
+            kicks_per_plant: 1.0,
             min_kicks: 2000,
             max_kicks: 20_000,
             time_budget_ms: 1500,
@@ -487,8 +487,8 @@ mod tests {
         assert_eq!(o.kicks(0), 2000);
         assert_eq!(o.kicks(12), 2000);
         assert_eq!(o.kicks(1000), 2000);
-        assert_eq!(o.kicks(3000), 6000);
-        assert_eq!(o.kicks(10_000), 20_000);
+        assert_eq!(o.kicks(3000), 3000);
+        assert_eq!(o.kicks(10_000), 10_000);
         assert_eq!(o.kicks(1_000_000), 20_000);
         // The cap wins over the floor.
         let capped = OrderParams {
