@@ -2,8 +2,8 @@
 //! criterion: for profiling (`perf`, `valgrind --tool=callgrind`) and quick
 //! comparisons. Prints the median and fastest wall time and the tour.
 //!
-//! `cargo run -p serra-planner --example plan_synthetic -- [PLANTS] [RUNS] [SEED]`
-//! (defaults 1000, 20, 42; the dev profile builds the planner at opt-level 3).
+//! `cargo run -p serra-planner --example plan_synthetic -- [PLANTS] [RUNS] [SEED] [spray|fertilise]`
+//! (defaults 1000, 20, 42, spray; the dev profile builds the planner at opt-level 3).
 
 use std::time::Instant;
 
@@ -21,6 +21,11 @@ fn main() {
         arg(2, 20).max(1) as usize,
         arg(3, 42),
     );
+    let task = match std::env::args().nth(4).as_deref() {
+        None | Some("spray") => Task::Spray,
+        Some("fertilise") => Task::Fertilise,
+        Some(t) => panic!("task {t:?}: spray or fertilise"),
+    };
     let (map, pallet, robot) = synthetic::pallet(n, seed);
     let params = PlanParams {
         pallet,
@@ -28,7 +33,7 @@ fn main() {
     };
     let input = PlanInput {
         map: &map,
-        task: Task::Spray,
+        task,
         params: &params,
         robot: &robot,
         timer: None,
@@ -45,7 +50,7 @@ fn main() {
     ms.sort_by(f64::total_cmp);
     let p = last.expect("one run");
     println!(
-        "plan {n} plants (seed {seed}), {runs} runs: median {:.1} ms, fastest {:.1} ms; {} visits, {} kicks, tour {:.3} s, serpentine {:.3} s",
+        "plan {task:?} {n} plants (seed {seed}), {runs} runs: median {:.1} ms, fastest {:.1} ms; {} visits, {} kicks, tour {:.3} s, serpentine {:.3} s",
         ms[ms.len() / 2],
         ms[0],
         p.visits.len(),
