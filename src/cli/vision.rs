@@ -158,11 +158,6 @@ pub fn load_camera(path: &Path) -> anyhow::Result<CameraModel> {
 
 /// Pixels to the base frame for one image: the camera (scaled to the image
 /// size) at the pose of the robot commands, and the rim plane.
-/// Mean height of a cyclamen's leaves above its rim (mm), for the parallax
-/// prior: about two thirds of a 100 mm canopy (fitted on the rendered
-/// fixtures: k = 0.109 at a rim depth of about 660 mm).
-pub const CANOPY_MEAN_HEIGHT_MM: f64 = 65.0;
-
 #[derive(Debug, Clone)]
 pub struct BaseMapper {
     /// The camera placed at the image's pose.
@@ -197,27 +192,9 @@ impl BaseMapper {
         (s.is_finite() && s > 0.0).then(|| mm / s)
     }
 
-    /// The canopy parallax `k` (see `serra_vision::detect::parallax`) of
-    /// leaves at a mean `h_mm` above the rim, and the nadir pixel (below the
-    /// optical centre) it is centred on; `None` when the camera is not above
-    /// the leaves.
-    pub fn canopy_parallax(&self, h_mm: f64) -> Option<(f64, [f64; 2])> {
-        let c = self.view.centre();
-        let z = c.x - self.rim_x;
-        if !(h_mm.is_finite() && h_mm >= 0.0 && z > h_mm + 1.0) {
-            return None;
-        }
-        let below = Position { x: self.rim_x, ..c };
-        let nadir = self.view.project_vec(&below.to_vector())?;
-        Some((h_mm / (z - h_mm), nadir))
-    }
-
     /// Set the detector's parallax prior and centre from this view.
     pub fn apply_parallax(&self, p: &mut serra_vision::detect::DetectParams) {
-        if let Some((k, nadir)) = self.canopy_parallax(CANOPY_MEAN_HEIGHT_MM) {
-            p.canopy_parallax = k.clamp(0.0, 0.6);
-            p.principal_point_px = Some(nadir);
-        }
+        serra_vision::detect::parallax::apply_view(p, &self.view, self.rim_x);
     }
 
     /// The image of the laser beam between the planes `x_lo` and `x_hi`

@@ -39,6 +39,12 @@ pub struct MergeParams {
     /// Accept a triangulated rim height only within this band around
     /// `rim_x` (mm).
     pub rim_band_mm: f64,
+    /// How far real rims stray from `rim_x` (1 sigma, mm): the prior that
+    /// a triangulated height is weighed against.
+    pub rim_sigma_mm: f64,
+    /// The detector's pot-centre error in the rim plane (1 sigma, mm): with
+    /// the views' baseline it sets how much a triangulated height is worth.
+    pub centre_sigma_mm: f64,
     /// Prefix of the plant ids (`<prefix>-NN`).
     pub id_prefix: String,
 }
@@ -51,6 +57,8 @@ impl Default for MergeParams {
             canopy_height_mm: 100.0,
             gate_factor: 1.0,
             rim_band_mm: 60.0,
+            rim_sigma_mm: 10.0,
+            centre_sigma_mm: 8.0,
             id_prefix: "P".into(),
         }
     }
@@ -244,7 +252,26 @@ fn summarise(views: &[View], members: &[&Obs], p: &MergeParams) -> MappedPlant {
         if spread > 20.0 {
             if let Some(x) = nearest_to_rays(&rays) {
                 if (x.x - p.rim_x).abs() <= p.rim_band_mm {
-                    pos = x;
+                    // A height from a short baseline is only as good as the
+                    // centres over the baseline (sigma_xy Z / b): weigh it
+                    // against the rim plane, then take every ray at the
+                    // fused height.
+                    let depth = (members[0].ray_o - x).norm();
+                    let s_tri = p.centre_sigma_mm * depth / spread;
+                    let (wt, wp) = (s_tri.powi(-2), p.rim_sigma_mm.max(1e-3).powi(-2));
+                    let h = (wt * x.x + wp * p.rim_x) / (wt + wp);
+                    let mut acc = Vector3::zeros();
+                    let mut wsum_h = 0.0;
+                    for o in members {
+                        if o.ray_d.x.abs() > 1e-9 {
+                            let t = (h - o.ray_o.x) / o.ray_d.x;
+                            acc += (o.ray_o + o.ray_d * t) * o.weight;
+                            wsum_h += o.weight;
+                        }
+                    }
+                    if wsum_h > 0.0 {
+                        pos = acc / wsum_h;
+                    }
                 }
             }
         }
@@ -445,6 +472,64 @@ mod tests {
     }
 
     #[test]
+    fn noisy_centres_over_a_short_baseline_keep_heights_near_the_rim_plane() {
+        // Rims at -505 and -515; the detector's centres a few pixels off.
+        let truth: Vec<Position> = (0..5)
+            .map(|c| {
+                Position::new(
+                    if c % 2 == 0 { -505.0 } else { -515.0 },
+                    0.0,
+                    800.0 + c as f64 * 180.0,
+                )
+            })
+            .collect();
+        let views: Vec<View> = [(0.0, 1000.0), (0.0, 1120.0)]
+            .iter()
+            .enumerate()
+            .map(|(k, &(y, z))| {
+                let cam = view_at(y, z);
+                let plants: Vec<PlantDetection> = truth
+                    .iter()
+                    .enumerate()
+                    .filter_map(|(i, p)| {
+                        let mut d = detection(&cam, p, 110.0)?;
+                        // +-4 px, alternating by plant and view.
+                        let e = if (i + k) % 2 == 0 { 4.0 } else { -4.0 };
+                        d.center_px[0] += e;
+                        d.center_px[1] -= e;
+                        Some(d)
+                    })
+                    .collect();
+                View {
+                    name: format!("v{k}"),
+                    camera: cam,
+                    detections: FrameDetections {
+                        width: 1280,
+                        height: 960,
+                        pot_radius_px_used: 110.0,
+                        plants,
+                        empty_pots: vec![],
+                        laser_spot: None,
+                    },
+                }
+            })
+            .collect();
+        let map = merge(&views, &MergeParams::default());
+        for m in map.plants.iter().filter(|m| m.views.unwrap_or(0) >= 2) {
+            let t = truth
+                .iter()
+                .min_by(|a, b| a.distance(&m.position).total_cmp(&b.distance(&m.position)))
+                .unwrap();
+            assert!(
+                (m.position.x - t.x).abs() < 12.0,
+                "height {} vs {} (rim plane -510)",
+                m.position.x,
+                t.x
+            );
+        }
+    }
+
+    #[test]
     fn overlapping_views_give_each_plant_once_with_its_height() {
         // A 3 x 5 grid at rim height -505, seen from 4 overlapping views.
         let truth: Vec<Position> = (0..3)
@@ -479,7 +564,12 @@ mod tests {
             .collect();
         let seen: usize = views.iter().map(|v| v.detections.plants.len()).sum();
         assert!(seen > truth.len(), "views must overlap");
-        let map = merge(&views, &MergeParams::default());
+        // Exact detections: the triangulation is trusted.
+        let exact = MergeParams {
+            centre_sigma_mm: 0.01,
+            ..MergeParams::default()
+        };
+        let map = merge(&views, &exact);
         map.validate("merged").unwrap();
         let covered: Vec<&Position> = truth
             .iter()

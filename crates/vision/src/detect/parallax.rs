@@ -18,6 +18,36 @@
 //! stem is known, so each gives one `k`), with a prior for frames with too
 //! few rims.
 
+use crate::camera_model::CameraView;
+
+/// Mean height of a cyclamen's leaves above its rim (mm), for the parallax
+/// prior: about two thirds of a 100 mm canopy (fitted on the rendered
+/// fixtures: k = 0.109 at a rim depth of about 660 mm).
+pub const CANOPY_MEAN_HEIGHT_MM: f64 = 65.0;
+
+/// The parallax `k` of leaves at a mean `h_mm` above a rim plane at
+/// base-frame height `rim_x`, seen from `view`, and the nadir pixel (below
+/// the optical centre) it is centred on; `None` when the camera is not
+/// above the leaves.
+pub fn prior_for_view(view: &CameraView, rim_x: f64, h_mm: f64) -> Option<(f64, [f64; 2])> {
+    let c = view.centre();
+    let z = c.x - rim_x;
+    if !(h_mm.is_finite() && h_mm >= 0.0 && z > h_mm + 1.0) {
+        return None;
+    }
+    let below = serra_motion::kinematics::Position { x: rim_x, ..c };
+    let nadir = view.project_vec(&below.to_vector())?;
+    Some((h_mm / (z - h_mm), nadir))
+}
+
+/// Set a detector's parallax prior and principal point from its view.
+pub fn apply_view(p: &mut super::DetectParams, view: &CameraView, rim_x: f64) {
+    if let Some((k, nadir)) = prior_for_view(view, rim_x, CANOPY_MEAN_HEIGHT_MM) {
+        p.canopy_parallax = k.clamp(0.0, 0.6);
+        p.principal_point_px = Some(nadir);
+    }
+}
+
 /// The stem point of a canopy centred at `c`, for parallax `k` about `pp`.
 pub fn toward_stem(c: [f64; 2], pp: [f64; 2], k: f64) -> [f64; 2] {
     let f = 1.0 / (1.0 + k);
