@@ -44,6 +44,8 @@ pub struct FrameEval {
     pub empty_found: usize,
     /// Empty pots in view.
     pub empty_in_view: usize,
+    /// Empty pots reported where no empty pot is (within half its radius).
+    pub empty_false: usize,
     /// Ids of missed plants (for reports).
     pub missed_ids: Vec<String>,
 }
@@ -117,6 +119,18 @@ pub fn evaluate_frame(d: &FrameDetections, gt: &GroundTruth, robot: &RobotModel)
             e.empty_found += 1;
         }
     }
+    e.empty_false = d
+        .empty_pots
+        .iter()
+        .filter(|p| {
+            !gt.plants.iter().any(|t| {
+                t.empty
+                    && (p.center_px[0] - t.pot_centre_px[0])
+                        .hypot(p.center_px[1] - t.pot_centre_px[1])
+                        < t.pot_radius_px * 0.5
+            })
+        })
+        .count();
     let truth_spot = gt
         .laser
         .as_ref()
@@ -208,6 +222,8 @@ pub struct Summary {
     pub empty_found: usize,
     /// Empty pots in view.
     pub empty_in_view: usize,
+    /// Empty pots reported where none is.
+    pub empty_false: usize,
 }
 
 /// Summarise frame evaluations.
@@ -253,6 +269,7 @@ pub fn summarise(frames: &[FrameEval]) -> Summary {
         laser_false: frames.iter().filter(|e| e.laser_false).count(),
         empty_found: sum(|e| e.empty_found),
         empty_in_view: sum(|e| e.empty_in_view),
+        empty_false: sum(|e| e.empty_false),
     }
 }
 

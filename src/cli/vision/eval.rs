@@ -126,8 +126,8 @@ pub fn run(a: EvalArgs) -> anyhow::Result<ExitCode> {
             s.laser_missed, s.laser_false
         );
         println!(
-            "empty pots        {} of {} found",
-            s.empty_found, s.empty_in_view
+            "empty pots        {} of {} found, {} false",
+            s.empty_found, s.empty_in_view, s.empty_false
         );
         for f in &frames {
             if !f.missed_ids.is_empty() || f.false_positives > 0 {

@@ -382,6 +382,47 @@ fn kasa(pts: &[(f64, f64)], w: &[f64]) -> Option<(f64, f64, f64)> {
     Some((cx + mx, cy + my, r2.sqrt()))
 }
 
+/// Smallest share of soil-coloured pixels in an empty pot's middle.
+const MIN_SOIL_SHARE: f64 = 0.4;
+
+/// The share of soil-coloured pixels (brown: R > G > B, R - B > 12) in a
+/// disc of radius `rr` around `c` (working px) of the working frame.
+fn soil_fraction(small: &Mat, c: (f64, f64), rr: f64) -> Result<f64, DetectError> {
+    let (w, h) = (small.cols(), small.rows());
+    let data = small.data_bytes()?;
+    let (mut n, mut soil) = (0u32, 0u32);
+    let (x0, x1) = (
+        (c.0 - rr).floor().max(0.0) as i32,
+        ((c.0 + rr).ceil() as i32).min(w - 1),
+    );
+    let (y0, y1) = (
+        (c.1 - rr).floor().max(0.0) as i32,
+        ((c.1 + rr).ceil() as i32).min(h - 1),
+    );
+    for y in y0..=y1 {
+        for x in x0..=x1 {
+            if (f64::from(x) - c.0).hypot(f64::from(y) - c.1) > rr {
+                continue;
+            }
+            let i = 3 * (y * w + x) as usize;
+            let (b, g, r) = (
+                i32::from(data[i]),
+                i32::from(data[i + 1]),
+                i32::from(data[i + 2]),
+            );
+            n += 1;
+            if r > g && g > b && r - b > 12 {
+                soil += 1;
+            }
+        }
+    }
+    Ok(if n == 0 {
+        0.0
+    } else {
+        f64::from(soil) / f64::from(n)
+    })
+}
+
 /// Empty pots: rims (Hough circles at working resolution, then the rim fit
 /// at full resolution) with almost no canopy inside and no plant nearby.
 pub fn empty_pots(
@@ -425,7 +466,7 @@ pub fn empty_pots(
         let (cx, cy, cr) = (f64::from(c[0]), f64::from(c[1]), f64::from(c[2]));
         // Canopy inside the rim.
         let (mut tot, mut hit) = (0u32, 0u32);
-        let rr = 0.9 * cr;
+        let rr = 0.7 * cr;
         for y in ((cy - rr).max(0.0) as usize)..=((cy + rr) as usize).min(h - 1) {
             for x in ((cx - rr).max(0.0) as usize)..=((cx + rr) as usize).min(w - 1) {
                 if (x as f64 - cx).hypot(y as f64 - cy) <= rr {
@@ -436,10 +477,16 @@ pub fn empty_pots(
                 }
             }
         }
+        let full = [(cx + 0.5) * sx - 0.5, (cy + 0.5) * sy - 0.5];
         if tot == 0 || f64::from(hit) > 0.1 * f64::from(tot) {
             continue;
         }
-        let full = [(cx + 0.5) * sx - 0.5, (cy + 0.5) * sy - 0.5];
+        // An empty pot holds soil: brown (R > G > B) over most of its
+        // middle. A ring in a mesh bench or a tray's pattern does not.
+        let soil = soil_fraction(small, (cx, cy), 0.6 * cr)?;
+        if soil < MIN_SOIL_SHARE {
+            continue;
+        }
         if plants_full
             .iter()
             .any(|p| (p[0] - full[0]).hypot(p[1] - full[1]) < 1.3 * r * s)
