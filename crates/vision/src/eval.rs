@@ -4,7 +4,9 @@
 //! distance (gate: the true pot radius). A match to a plant whose centre is
 //! in view is a true positive; a detection on an empty pot or on nothing is
 //! a false positive; a detection of a plant whose centre lies outside the
-//! image is ignored (it may or may not be seen); an unmatched plant in view
+//! image is ignored (it may or may not be seen; a detection flagged as
+//! clipped by the frame's edge counts as that plant anywhere on its canopy,
+//! since its pot centre cannot be measured); an unmatched plant in view
 //! is a miss. Centre errors are in mm through the frame's camera at the true
 //! rim height (the detector's error, not the rim-height guess); canopy
 //! radius errors are relative, over canopies not clipped by the border.
@@ -68,7 +70,15 @@ pub fn evaluate_frame(d: &FrameDetections, gt: &GroundTruth, robot: &RobotModel)
         for (j, t) in gt.plants.iter().enumerate() {
             let dist =
                 (p.center_px[0] - t.pot_centre_px[0]).hypot(p.center_px[1] - t.pot_centre_px[1]);
-            if dist < t.pot_radius_px.max(5.0) {
+            // A plant whose pot centre is out of view cannot have it
+            // measured: a clipped detection anywhere on its canopy is that
+            // plant (and ignored), not a false positive.
+            let gate = if !t.in_view && p.clipped && !t.empty {
+                t.canopy_radius_px.max(t.pot_radius_px)
+            } else {
+                t.pot_radius_px
+            };
+            if dist < gate.max(5.0) {
                 pairs.push((dist, i, j));
             }
         }
