@@ -8,8 +8,7 @@
 //! the watershed runs on the inverted density, so boundaries follow the
 //! saddles. Regions with too little canopy are dropped.
 
-use std::cmp::Reverse;
-use std::collections::BinaryHeap;
+use std::collections::VecDeque;
 
 use opencv::core::{self, Mat, Point, Scalar, Size, CV_32F, CV_32S};
 use opencv::imgproc;
@@ -194,23 +193,20 @@ pub fn watershed(
 fn flood(markers: &mut Mat, density: &Mat, w: usize, h: usize) -> Result<(), DetectError> {
     let dens = density.data_typed::<f32>()?;
     let lab = markers.data_typed_mut::<i32>()?;
-    let key = |i: usize| (dens[i].clamp(0.0, 1.0) * 65535.0) as u32;
-    let mut heap = BinaryHeap::new();
-    let mut seq = 0u64;
+    let mut queue = LevelQueue::new(FLOOD_LEVELS);
+    let key = |i: usize| (dens[i].clamp(0.0, 1.0) * (FLOOD_LEVELS - 1) as f32) as usize;
     for (i, l) in lab.iter().enumerate().take(w * h) {
         if *l >= 2 {
-            heap.push((key(i), Reverse(seq), i));
-            seq += 1;
+            queue.push(key(i), i);
         }
     }
-    while let Some((_, _, i)) = heap.pop() {
+    while let Some(i) = queue.pop() {
         let l = lab[i];
         let (x, y) = (i % w, i / w);
         let mut visit = |j: usize| {
             if lab[j] == 0 {
                 lab[j] = l;
-                heap.push((key(j), Reverse(seq), j));
-                seq += 1;
+                queue.push(key(j), j);
             }
         };
         if x > 0 {
@@ -227,4 +223,64 @@ fn flood(markers: &mut Mat, density: &Mat, w: usize, h: usize) -> Result<(), Det
         }
     }
     Ok(())
+}
+
+/// Density levels of the flood's priority queue.
+const FLOOD_LEVELS: usize = 4096;
+
+/// A priority queue over a fixed number of levels (a hierarchical queue,
+/// as in Meyer's watershed): the highest level first, first in first out
+/// within a level; O(1) per push and amortised O(1) per pop where a binary
+/// heap pays O(log n).
+struct LevelQueue {
+    levels: Vec<VecDeque<usize>>,
+    top: usize,
+    len: usize,
+}
+
+impl LevelQueue {
+    fn new(n: usize) -> Self {
+        Self {
+            levels: (0..n.max(1)).map(|_| VecDeque::new()).collect(),
+            top: 0,
+            len: 0,
+        }
+    }
+
+    fn push(&mut self, level: usize, item: usize) {
+        let level = level.min(self.levels.len() - 1);
+        self.levels[level].push_back(item);
+        self.top = self.top.max(level);
+        self.len += 1;
+    }
+
+    fn pop(&mut self) -> Option<usize> {
+        if self.len == 0 {
+            return None;
+        }
+        loop {
+            if let Some(i) = self.levels[self.top].pop_front() {
+                self.len -= 1;
+                return Some(i);
+            }
+            self.top = self.top.checked_sub(1)?;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::LevelQueue;
+
+    #[test]
+    fn the_level_queue_pops_highest_first_and_fifo_within_a_level() {
+        let mut q = LevelQueue::new(8);
+        for (lvl, item) in [(2, 20), (5, 50), (2, 21), (7, 70), (5, 51), (0, 0)] {
+            q.push(lvl, item);
+        }
+        q.push(99, 990); // clamped to the top level
+        let order: Vec<usize> = std::iter::from_fn(|| q.pop()).collect();
+        assert_eq!(order, vec![70, 990, 50, 51, 20, 21, 0]);
+        assert_eq!(q.pop(), None);
+    }
 }
