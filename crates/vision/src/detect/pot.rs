@@ -200,55 +200,46 @@ fn fit_rim(
     // A first circle by gradient voting near the guess, so that a guess a
     // third of a radius off still finds its rim; the robust fit follows.
     let (seed, seed_r) = vote(&edge_pts, guess, r).unwrap_or((guess, r));
-    let mut pts: Vec<(f64, f64)> = Vec::new();
+    // Edges with radial gradients near the seed circle, split by polarity:
+    // a rim's lip has two concentric edges (to the soil and to the ground
+    // outside) whose mix would pull the fit by up to half the lip; each
+    // polarity alone is one edge.
+    let mut outward: Vec<(f64, f64)> = Vec::new();
+    let mut inward: Vec<(f64, f64)> = Vec::new();
     for &(u, vv, g0, g1) in &edge_pts {
         let (dx, dy) = (u - seed[0], vv - seed[1]);
         let d = dx.hypot(dy);
         if d < 0.8 * seed_r || d > 1.2 * seed_r {
             continue;
         }
-        if (g0 * dx + g1 * dy).abs() < 0.85 * d {
+        let along = g0 * dx + g1 * dy;
+        if along.abs() < 0.85 * d {
             continue;
         }
-        pts.push((u, vv));
-    }
-    if pts.len() < 12 {
-        return Ok(None);
-    }
-    let mut c = (seed[0], seed[1], seed_r);
-    let mut weights = vec![1.0f64; pts.len()];
-    for it in 0..8 {
-        let scale = if it < 2 {
-            0.25 * r
+        if along > 0.0 {
+            outward.push((u, vv));
         } else {
-            (0.06 * r).max(1.5)
-        };
-        for (k, p) in pts.iter().enumerate() {
-            let res = ((p.0 - c.0).hypot(p.1 - c.1) - c.2) / scale;
-            weights[k] = if res.abs() < 1.0 {
-                (1.0 - res * res).powi(2)
-            } else {
-                0.0
-            };
-        }
-        match kasa(&pts, &weights) {
-            Some(n) => c = n,
-            None => return Ok(None),
+            inward.push((u, vv));
         }
     }
-    let tol = (0.06 * r).max(1.5);
-    let mut octants = [false; 8];
-    let mut support = 0;
-    for p in &pts {
-        if ((p.0 - c.0).hypot(p.1 - c.1) - c.2).abs() < tol {
-            support += 1;
-            let a = (p.1 - c.1)
-                .atan2(p.0 - c.0)
-                .rem_euclid(std::f64::consts::TAU);
-            octants[((a / std::f64::consts::TAU * 8.0) as usize).min(7)] = true;
+    let all: Vec<(f64, f64)> = outward.iter().chain(&inward).copied().collect();
+    let start = (seed[0], seed[1], seed_r);
+    let mut best: Option<CircleFit> = None;
+    for pts in [&outward, &inward] {
+        if let Some(f) = robust_circle(pts, start, r) {
+            if f.coverage >= min_octants && best.as_ref().is_none_or(|b| f.support > b.support) {
+                best = Some(f);
+            }
         }
     }
-    let coverage = octants.iter().filter(|o| **o).count() as u32;
+    let Some(CircleFit {
+        c,
+        coverage,
+        support,
+    }) = best.or_else(|| robust_circle(&all, start, r))
+    else {
+        return Ok(None);
+    };
     let shift = (c.0 - guess[0]).hypot(c.1 - guess[1]);
     let min_support = ((0.5 * r) as usize).max(12);
     if coverage < min_octants
@@ -264,6 +255,60 @@ fn fit_rim(
         coverage,
         support,
     }))
+}
+
+/// A robust circle fit and its support.
+struct CircleFit {
+    /// Centre x, y and radius.
+    c: (f64, f64, f64),
+    /// Octants with supporting points.
+    coverage: u32,
+    /// Points within the tolerance of the circle.
+    support: usize,
+}
+
+/// Kasa fits re-weighted with Tukey's biweight (a wide scale first, then
+/// 6 % of the expected radius `r`), from `start`; `None` with fewer than 12
+/// points or a degenerate fit.
+fn robust_circle(pts: &[(f64, f64)], start: (f64, f64, f64), r: f64) -> Option<CircleFit> {
+    if pts.len() < 12 {
+        return None;
+    }
+    let mut c = start;
+    let mut weights = vec![1.0f64; pts.len()];
+    for it in 0..8 {
+        let scale = if it < 2 {
+            0.25 * r
+        } else {
+            (0.06 * r).max(1.5)
+        };
+        for (k, p) in pts.iter().enumerate() {
+            let res = ((p.0 - c.0).hypot(p.1 - c.1) - c.2) / scale;
+            weights[k] = if res.abs() < 1.0 {
+                (1.0 - res * res).powi(2)
+            } else {
+                0.0
+            };
+        }
+        c = kasa(pts, &weights)?;
+    }
+    let tol = (0.06 * r).max(1.5);
+    let mut octants = [false; 8];
+    let mut support = 0;
+    for p in pts {
+        if ((p.0 - c.0).hypot(p.1 - c.1) - c.2).abs() < tol {
+            support += 1;
+            let a = (p.1 - c.1)
+                .atan2(p.0 - c.0)
+                .rem_euclid(std::f64::consts::TAU);
+            octants[((a / std::f64::consts::TAU * 8.0) as usize).min(7)] = true;
+        }
+    }
+    Some(CircleFit {
+        c,
+        coverage: octants.iter().filter(|o| **o).count() as u32,
+        support,
+    })
 }
 
 /// Circle by gradient voting: each edge point votes along its gradient (both
