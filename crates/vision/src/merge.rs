@@ -471,20 +471,14 @@ mod tests {
         })
     }
 
-    #[test]
-    fn noisy_centres_over_a_short_baseline_keep_heights_near_the_rim_plane() {
-        // Rims at -505 and -515; the detector's centres a few pixels off.
-        let truth: Vec<Position> = (0..5)
-            .map(|c| {
-                Position::new(
-                    if c % 2 == 0 { -505.0 } else { -515.0 },
-                    0.0,
-                    800.0 + c as f64 * 180.0,
-                )
-            })
-            .collect();
-        let views: Vec<View> = [(0.0, 1000.0), (0.0, 1120.0)]
-            .iter()
+    /// Views from camera positions `at` (y, z) of the plants at `truth`,
+    /// each detection's pixel moved by `shift(plant, view)`.
+    fn views_of(
+        truth: &[Position],
+        at: &[(f64, f64)],
+        shift: impl Fn(usize, usize) -> [f64; 2],
+    ) -> Vec<View> {
+        at.iter()
             .enumerate()
             .map(|(k, &(y, z))| {
                 let cam = view_at(y, z);
@@ -493,10 +487,9 @@ mod tests {
                     .enumerate()
                     .filter_map(|(i, p)| {
                         let mut d = detection(&cam, p, 110.0)?;
-                        // +-4 px, alternating by plant and view.
-                        let e = if (i + k) % 2 == 0 { 4.0 } else { -4.0 };
-                        d.center_px[0] += e;
-                        d.center_px[1] -= e;
+                        let e = shift(i, k);
+                        d.center_px[0] += e[0];
+                        d.center_px[1] += e[1];
                         Some(d)
                     })
                     .collect();
@@ -513,7 +506,26 @@ mod tests {
                     },
                 }
             })
+            .collect()
+    }
+
+    #[test]
+    fn noisy_centres_over_a_short_baseline_keep_heights_near_the_rim_plane() {
+        // Rims at -505 and -515; the detector's centres a few pixels off.
+        let truth: Vec<Position> = (0..5)
+            .map(|c| {
+                Position::new(
+                    if c % 2 == 0 { -505.0 } else { -515.0 },
+                    0.0,
+                    800.0 + c as f64 * 180.0,
+                )
+            })
             .collect();
+        // +-4 px, alternating by plant and view.
+        let views = views_of(&truth, &[(0.0, 1000.0), (0.0, 1120.0)], |i, k| {
+            let e = if (i + k) % 2 == 0 { 4.0 } else { -4.0 };
+            [e, -e]
+        });
         let map = merge(&views, &MergeParams::default());
         for m in map.plants.iter().filter(|m| m.views.unwrap_or(0) >= 2) {
             let t = truth
@@ -539,29 +551,11 @@ mod tests {
                 })
             })
             .collect();
-        let views: Vec<View> = [(0.0, 800.0), (0.0, 1050.0), (0.0, 1200.0), (60.0, 950.0)]
-            .iter()
-            .enumerate()
-            .map(|(k, &(y, z))| {
-                let cam = view_at(y, z);
-                let plants: Vec<PlantDetection> = truth
-                    .iter()
-                    .filter_map(|p| detection(&cam, p, 110.0))
-                    .collect();
-                View {
-                    name: format!("v{k}"),
-                    camera: cam,
-                    detections: FrameDetections {
-                        width: 1280,
-                        height: 960,
-                        pot_radius_px_used: 110.0,
-                        plants,
-                        empty_pots: vec![],
-                        laser_spot: None,
-                    },
-                }
-            })
-            .collect();
+        let views = views_of(
+            &truth,
+            &[(0.0, 800.0), (0.0, 1050.0), (0.0, 1200.0), (60.0, 950.0)],
+            |_, _| [0.0, 0.0],
+        );
         let seen: usize = views.iter().map(|v| v.detections.plants.len()).sum();
         assert!(seen > truth.len(), "views must overlap");
         // Exact detections: the triangulation is trusted.
