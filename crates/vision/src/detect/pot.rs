@@ -29,6 +29,8 @@ pub struct Rim {
     pub coverage: u32,
     /// Points that support the fit.
     pub support: usize,
+    /// Supporting points per pixel of circumference (edge-image px).
+    pub support_frac: f64,
 }
 
 /// Rim radius (px) the edge image is reduced to: enough for a sub-pixel
@@ -254,6 +256,7 @@ fn fit_rim(
         radius: c.2 * im.scale,
         coverage,
         support,
+        support_frac: support as f64 / (std::f64::consts::TAU * c.2).max(1.0),
     }))
 }
 
