@@ -73,9 +73,9 @@ pub enum DetectError {
 pub struct DetectParams {
     /// Expected pot rim radius (px); `None` estimates it from the frame.
     pub pot_radius_px: Option<f64>,
-    /// Lower and upper bound of the excess-green threshold (chromaticity
-    /// units); the Otsu threshold is clamped into this band.
-    pub exg_band: (f64, f64),
+    /// Smallest excess green of a leaf pixel (chromaticity units); CIELAB
+    /// a* decides above it (see [`masks`]).
+    pub exg_floor: f64,
     /// Smallest plant canopy area as a fraction of the expected pot area.
     pub min_canopy_fraction: f64,
     /// Minimum marker spacing as a multiple of the expected pot radius.
@@ -114,7 +114,7 @@ impl Default for DetectParams {
     fn default() -> Self {
         Self {
             pot_radius_px: None,
-            exg_band: (0.05, 0.25),
+            exg_floor: 0.05,
             min_canopy_fraction: 0.05,
             marker_spacing: 1.0,
             flower_weight: 0.5,
@@ -141,11 +141,10 @@ impl DetectParams {
                 });
             }
         }
-        let (lo, hi) = self.exg_band;
-        if !(lo.is_finite() && hi.is_finite() && lo < hi && lo > -0.5 && hi < 1.0) {
+        if !(self.exg_floor.is_finite() && self.exg_floor > -0.5 && self.exg_floor < 1.0) {
             return Err(DetectError::Param {
-                field: "exg_band",
-                reason: format!("({lo}, {hi}) is not an increasing band inside (-0.5, 1)"),
+                field: "exg_floor",
+                reason: format!("{} is outside (-0.5, 1)", self.exg_floor),
             });
         }
         if !(self.marker_spacing > 0.3 && self.marker_spacing < 5.0) {

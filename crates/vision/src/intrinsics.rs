@@ -148,6 +148,9 @@ pub fn find_corners(
     Ok(Some(corners))
 }
 
+/// Fewest views with the whole board that a calibration accepts.
+const MIN_VIEWS: usize = 3;
+
 /// The result of an intrinsics calibration.
 #[derive(Debug, Clone)]
 pub struct IntrinsicsFit {
@@ -170,7 +173,6 @@ pub fn calibrate(
     with_k3: bool,
 ) -> Result<IntrinsicsFit, IntrinsicsError> {
     board.validate()?;
-    const MIN_VIEWS: usize = 3;
     if corners.len() < MIN_VIEWS {
         return Err(IntrinsicsError::TooFewViews {
             need: MIN_VIEWS,
@@ -239,7 +241,10 @@ pub fn calibrate_views(
     with_k3: bool,
 ) -> Result<(IntrinsicsFit, Vec<usize>), IntrinsicsError> {
     let Some(first) = views.first() else {
-        return Err(IntrinsicsError::TooFewViews { need: 3, got: 0 });
+        return Err(IntrinsicsError::TooFewViews {
+            need: MIN_VIEWS,
+            got: 0,
+        });
     };
     let want = (first.cols(), first.rows());
     let mut corners = Vec::new();
@@ -297,6 +302,9 @@ pub fn render_view(
     );
     let t = Vector3::from(pose.t_mm);
     let n = r * Vector3::z();
+    // Per frame, not per sample: the board plane's distance along its normal
+    // and the rotation back into board coordinates.
+    let (tn, r_inv) = (t.dot(&n), r.inverse());
     let s = board.square_mm;
     // Board extent in squares: corners at 0..cols-1, the board one square
     // beyond them, the white margin one more.
@@ -317,11 +325,11 @@ pub fn render_view(
                         if dn.abs() < 1e-9 {
                             return None;
                         }
-                        let k = t.dot(&n) / dn;
+                        let k = tn / dn;
                         if k <= 0.0 {
                             return None;
                         }
-                        let local = r.inverse() * (d * k - t);
+                        let local = r_inv * (d * k - t);
                         Some((local.x, local.y))
                     })
                     .map(|(bx, by)| {
@@ -433,12 +441,10 @@ mod tests {
 
     #[test]
     fn a_view_without_the_board_finds_nothing() {
-        let cam = truth();
         let blank =
             Mat::new_rows_cols_with_default(480, 640, core::CV_8UC1, core::Scalar::all(128.0))
                 .unwrap();
         assert!(find_corners(&blank, &board()).unwrap().is_none());
-        let _ = cam;
     }
 
     #[test]

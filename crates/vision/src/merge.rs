@@ -527,7 +527,17 @@ mod tests {
             [e, -e]
         });
         let map = merge(&views, &MergeParams::default());
-        for m in map.plants.iter().filter(|m| m.views.unwrap_or(0) >= 2) {
+        let triangulated: Vec<_> = map
+            .plants
+            .iter()
+            .filter(|m| m.views.unwrap_or(0) >= 2)
+            .collect();
+        // The two middle plants are in both views.
+        assert!(
+            triangulated.len() >= 2,
+            "too few plants seen twice: {map:?}"
+        );
+        for m in triangulated {
             let t = truth
                 .iter()
                 .min_by(|a, b| a.distance(&m.position).total_cmp(&b.distance(&m.position)))

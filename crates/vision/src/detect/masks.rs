@@ -1,12 +1,14 @@
 //! Colour classifiers at working resolution: leaves, flowers, canopy.
 //!
-//! Leaves: the excess-green index on chromaticity, `(2G - R - B) / (R + G +
-//! B)`, is independent of brightness and shifts little under a colour cast;
-//! its threshold is Otsu's over the greenish pixels (excess green > 0) of
-//! the frame, clamped into
-//! [`DetectParams::exg_band`] so that a frame with few or no leaves does not
-//! invent any. Pixels darker than a floor are never leaves (chromaticity is
-//! noise there).
+//! Leaves: two colour tests that must agree. The excess-green index on
+//! chromaticity, `(2G - R - B) / (R + G + B)`, is independent of brightness
+//! and shifts little under a colour cast; it must reach
+//! [`DetectParams::exg_floor`]. CIELAB greenness (from a*) must pass its own
+//! Otsu threshold over the frame, never below a* = -6: it tells leaf green
+//! from the dull greens of mesh benches, mats and shadows, whose
+//! chromaticity is as green. Pixels darker than a floor are never leaves
+//! (chromaticity is noise there). Leaf components with no part thicker than
+//! a 5 px disc (green plastic rims) are dropped.
 //!
 //! Flowers: saturated pink, magenta and red (hue away from the terracotta
 //! and soil browns) and bright low-saturation (white) blobs, kept only near
@@ -26,8 +28,6 @@ pub struct Masks {
     pub flower: Mat,
     /// Leaves and flowers, closed: the canopy.
     pub canopy: Mat,
-    /// The excess-green threshold used (chromaticity units).
-    pub exg_threshold: f64,
 }
 
 /// Map excess green in [-0.32, 0.955] onto 0..255.
@@ -166,17 +166,15 @@ pub fn otsu_above(values: &[u8], from: usize) -> f64 {
 /// Leaf, flower and canopy masks of a working-resolution BGR frame.
 pub fn compute(small: &Mat, p: &DetectParams) -> Result<Masks, DetectError> {
     let e8 = excess_green(small)?;
-    let otsu = otsu_above(e8.data_bytes()?, exg_to_u8(0.0).round() as usize);
-    let otsu_exg = (otsu - EXG_BETA) / EXG_ALPHA;
-    let t = otsu_exg.clamp(p.exg_band.0, p.exg_band.1);
     // Excess green finds green; CIELAB a* tells leaf green from the dull
     // greens of mesh benches, green mats and shadows, whose chromaticity
-    // is as green but whose a* is not: both must agree.
+    // is as green but whose a* is not: both must agree. (An Otsu threshold
+    // on excess green as well lost a tenth of the plants on the fixtures.)
     let mut by_exg = Mat::default();
     imgproc::threshold(
         &e8,
         &mut by_exg,
-        exg_to_u8(p.exg_band.0),
+        exg_to_u8(p.exg_floor),
         255.0,
         imgproc::THRESH_BINARY,
     )?;
@@ -207,7 +205,6 @@ pub fn compute(small: &Mat, p: &DetectParams) -> Result<Masks, DetectError> {
         leaf,
         flower,
         canopy,
-        exg_threshold: t,
     })
 }
 

@@ -1,13 +1,15 @@
 //! Pot rims: the stem point from the rim edges visible between the leaves,
 //! and empty pots.
 //!
-//! Around a first guess of the centre, edge pixels (Canny) at full
-//! resolution are kept when they lie within a band around the expected rim
-//! radius, off the canopy, and with a gradient pointing along the radius
-//! (a rim edge, not a leaf margin). A circle is fitted to them by an
-//! algebraic least-squares fit, re-weighted with Tukey's biweight so that
-//! leaf edges and the pot wall seen in perspective drop out. The fit is
-//! trusted only with enough points spread over enough of the circle.
+//! The frame's edges (Canny and Sobel) are computed once, reduced so that a
+//! rim is about [`RIM_RADIUS_PX`] in radius ([`RimEdges`]). Around a first
+//! guess of the centre, the edge pixels off the canopy vote for a first
+//! circle; those within a band around it whose gradient points along the
+//! radius (a rim edge, not a leaf margin) are fitted by an algebraic
+//! least-squares fit re-weighted with Tukey's biweight, once per gradient
+//! polarity (a lip's two concentric edges), so that leaf edges and the pot
+//! wall seen in perspective drop out. The fit is trusted only with enough
+//! points spread over enough of the circle.
 
 use nalgebra::{Matrix3, Vector3};
 use opencv::core::{self, Mat, Vector, CV_16S};
@@ -433,46 +435,48 @@ fn kasa(pts: &[(f64, f64)], w: &[f64]) -> Option<(f64, f64, f64)> {
 /// Smallest share of soil-coloured pixels in an empty pot's middle.
 const MIN_SOIL_SHARE: f64 = 0.4;
 
-/// The share of soil-coloured pixels (brown: R > G > B, R - B > 12) in a
-/// disc of radius `rr` around `c` (working px) of the working frame.
-fn soil_fraction(small: &Mat, c: (f64, f64), rr: f64) -> Result<f64, DetectError> {
-    let (w, h) = (small.cols(), small.rows());
-    let data = small.data_bytes()?;
-    let (mut n, mut soil) = (0u32, 0u32);
+/// The share of the pixels in a disc of radius `rr` around `c` (working
+/// px) of a `w` x `h` grid for which `test(index)` holds; 0 for an empty
+/// disc.
+fn disc_share(w: usize, h: usize, c: (f64, f64), rr: f64, test: impl Fn(usize) -> bool) -> f64 {
+    let (mut n, mut hit) = (0u32, 0u32);
     let (x0, x1) = (
-        (c.0 - rr).floor().max(0.0) as i32,
-        ((c.0 + rr).ceil() as i32).min(w - 1),
+        (c.0 - rr).floor().max(0.0) as usize,
+        ((c.0 + rr).ceil().max(0.0) as usize).min(w - 1),
     );
     let (y0, y1) = (
-        (c.1 - rr).floor().max(0.0) as i32,
-        ((c.1 + rr).ceil() as i32).min(h - 1),
+        (c.1 - rr).floor().max(0.0) as usize,
+        ((c.1 + rr).ceil().max(0.0) as usize).min(h - 1),
     );
     for y in y0..=y1 {
         for x in x0..=x1 {
-            if (f64::from(x) - c.0).hypot(f64::from(y) - c.1) > rr {
-                continue;
-            }
-            let i = 3 * (y * w + x) as usize;
-            let (b, g, r) = (
-                i32::from(data[i]),
-                i32::from(data[i + 1]),
-                i32::from(data[i + 2]),
-            );
-            n += 1;
-            if r > g && g > b && r - b > 12 {
-                soil += 1;
+            if (x as f64 - c.0).hypot(y as f64 - c.1) <= rr {
+                n += 1;
+                hit += u32::from(test(y * w + x));
             }
         }
     }
-    Ok(if n == 0 {
+    if n == 0 {
         0.0
     } else {
-        f64::from(soil) / f64::from(n)
-    })
+        f64::from(hit) / f64::from(n)
+    }
+}
+
+/// Whether the BGR pixel `i` of `data` is soil-coloured (brown: R > G > B,
+/// R - B > 12).
+fn is_soil(data: &[u8], i: usize) -> bool {
+    let (b, g, r) = (
+        i32::from(data[3 * i]),
+        i32::from(data[3 * i + 1]),
+        i32::from(data[3 * i + 2]),
+    );
+    r > g && g > b && r - b > 12
 }
 
 /// Empty pots: rims (Hough circles at working resolution, then the rim fit
-/// at full resolution) with almost no canopy inside and no plant nearby.
+/// on the frame's rim edges) with almost no canopy in their inner part,
+/// soil in their middle and no plant nearby.
 pub fn empty_pots(
     edges: &RimEdges,
     small: &Mat,
@@ -506,35 +510,24 @@ pub fn empty_pots(
         (1.3 * r).ceil() as i32,
     )?;
     let canopy = m.canopy.data_bytes()?;
+    let colours = small.data_bytes()?;
     let (w, h) = (m.canopy.cols() as usize, m.canopy.rows() as usize);
     let s = 0.5 * (sx + sy);
     let _ = seg;
     let mut out: Vec<EmptyPot> = Vec::new();
     for c in circles.iter() {
         let (cx, cy, cr) = (f64::from(c[0]), f64::from(c[1]), f64::from(c[2]));
-        // Canopy inside the rim.
-        let (mut tot, mut hit) = (0u32, 0u32);
-        let rr = 0.7 * cr;
-        for y in ((cy - rr).max(0.0) as usize)..=((cy + rr) as usize).min(h - 1) {
-            for x in ((cx - rr).max(0.0) as usize)..=((cx + rr) as usize).min(w - 1) {
-                if (x as f64 - cx).hypot(y as f64 - cy) <= rr {
-                    tot += 1;
-                    if canopy[y * w + x] != 0 {
-                        hit += 1;
-                    }
-                }
-            }
+        // Canopy in the inner part of the rim (a green pot's own wall and
+        // rim are outside it).
+        if disc_share(w, h, (cx, cy), 0.7 * cr, |i| canopy[i] != 0) > 0.1 {
+            continue;
+        }
+        // An empty pot holds soil in its middle; a ring in a mesh bench or
+        // a tray's pattern does not.
+        if disc_share(w, h, (cx, cy), 0.6 * cr, |i| is_soil(colours, i)) < MIN_SOIL_SHARE {
+            continue;
         }
         let full = [(cx + 0.5) * sx - 0.5, (cy + 0.5) * sy - 0.5];
-        if tot == 0 || f64::from(hit) > 0.1 * f64::from(tot) {
-            continue;
-        }
-        // An empty pot holds soil: brown (R > G > B) over most of its
-        // middle. A ring in a mesh bench or a tray's pattern does not.
-        let soil = soil_fraction(small, (cx, cy), 0.6 * cr)?;
-        if soil < MIN_SOIL_SHARE {
-            continue;
-        }
         if plants_full
             .iter()
             .any(|p| (p[0] - full[0]).hypot(p[1] - full[1]) < 1.3 * r * s)

@@ -42,7 +42,7 @@ pub struct Segmentation {
 /// three box passes (about a Gaussian of sigma `sigma_frac` pot radii `r`),
 /// mirrored at the frame's edges so that a canopy cut by the edge keeps its
 /// peak near the edge.
-pub fn density(m: &Masks, r: f64, sigma_frac: f64, p: &DetectParams) -> Result<Mat, DetectError> {
+fn density(m: &Masks, r: f64, sigma_frac: f64, p: &DetectParams) -> Result<Mat, DetectError> {
     let mut f = Mat::default();
     m.canopy.convert_to(&mut f, CV_32F, 1.0 / 255.0, 0.0)?;
     let sigma = (sigma_frac * r).max(1.5);
@@ -71,7 +71,7 @@ pub fn density(m: &Masks, r: f64, sigma_frac: f64, p: &DetectParams) -> Result<M
 /// Local maxima of the density above the floor that a plant of the
 /// smallest canopy area would reach, thinned greedily (strongest first) to
 /// a spacing of `spacing` px: `(density, x, y)`, strongest first.
-pub fn peaks(
+fn peaks(
     density: &Mat,
     r: f64,
     sigma_frac: f64,
@@ -129,7 +129,7 @@ pub fn split(m: &Masks, r: f64, p: &DetectParams) -> Result<Segmentation, Detect
 /// The seeded watershed of the canopy from the given seeds
 /// `(density, x, y)` (working px): background is everything farther than
 /// half a pot radius from the canopy.
-pub fn watershed(
+fn watershed(
     m: &Masks,
     density: Mat,
     r: f64,
@@ -161,7 +161,7 @@ pub fn watershed(
         let label = k as i32 + 2;
         imgproc::circle(
             &mut markers,
-            Point::new(x.round() as i32, y.round() as i32),
+            Point::new(x as i32, y as i32),
             (0.15 * r).max(1.0) as i32,
             Scalar::all(f64::from(label)),
             -1,
@@ -170,10 +170,7 @@ pub fn watershed(
         )?;
         seeds.push(Seed {
             label,
-            peak: (
-                x.clamp(0.0, f64::from(w - 1)),
-                y.clamp(0.0, f64::from(h - 1)),
-            ),
+            peak: (x, y),
             density: d,
         });
     }
