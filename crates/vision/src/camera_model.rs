@@ -628,7 +628,11 @@ mod tests {
         fn pixel_plane_pixel_round_trips(
             u in 0.0f64..1280.0, v in 0.0f64..960.0,
             plane in -650.0f64..-350.0,
-            k1 in -0.25f64..0.1, k2 in -0.05f64..0.1, p1 in -0.002f64..0.002, p2 in -0.002f64..0.002,
+            // k1 >= -0.2: with k1 = -0.25 and k2 = -0.05 the lens folds back
+            // (r (1 + k1 r^2 + k2 r^4) peaks at 0.70) before the image corner
+            // (0.727 in normalised units), so no ray reaches the corner and
+            // there is nothing to round-trip; from -0.2 the peak is 0.755.
+            k1 in -0.2f64..0.1, k2 in -0.05f64..0.1, p1 in -0.002f64..0.002, p2 in -0.002f64..0.002,
             yaw in -180.0f64..180.0, tilt in -5.0f64..5.0,
             y in -200.0f64..200.0, z in 500.0f64..1500.0,
         ) {
