@@ -83,6 +83,10 @@ pub struct DetectParams {
     /// Extra weight of flower pixels in the canopy density (flowers rise
     /// from the stem).
     pub flower_weight: f64,
+    /// Weight of canopy lightness in the density (see [`segment`]): the
+    /// crown is higher and less shaded than where canopies meet.
+    #[serde(default)]
+    pub crown_weight: f64,
     /// Leaf occupancy below which a rim sector is free for a nozzle.
     pub free_occupancy: f64,
     /// Smallest free gap reported (deg).
@@ -118,6 +122,7 @@ impl Default for DetectParams {
             min_canopy_fraction: 0.05,
             marker_spacing: 1.0,
             flower_weight: 0.5,
+            crown_weight: 3.0,
             free_occupancy: 0.25,
             min_free_gap_deg: 15.0,
             laser: true,

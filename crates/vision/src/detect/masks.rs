@@ -28,6 +28,9 @@ pub struct Masks {
     pub flower: Mat,
     /// Leaves and flowers, closed: the canopy.
     pub canopy: Mat,
+    /// CIELAB lightness L* (8-bit) of the frame: a plant's crown stands
+    /// higher and is less shaded than the leaves at its rim.
+    pub lightness: Mat,
 }
 
 /// Map excess green in [-0.32, 0.955] onto 0..255.
@@ -114,9 +117,10 @@ pub fn keep_components_touching(mask: &Mat, marker: &Mat) -> Result<Mat, DetectE
     Ok(out)
 }
 
-/// Greenness from CIELAB a*: `128 + 4 (128 - a)` saturated to 8 bits (a
-/// neutral pixel is 128, a leaf about 190-255).
-pub fn greenness(bgr: &Mat) -> Result<Mat, DetectError> {
+/// CIELAB lightness L* (8-bit) and greenness from a*, `128 + 4 (128 - a)`
+/// saturated to 8 bits (a neutral pixel is 128, a leaf about 190-255), of
+/// a BGR frame from one colour conversion.
+pub fn lightness_and_greenness(bgr: &Mat) -> Result<(Mat, Mat), DetectError> {
     let mut lab = Mat::default();
     imgproc::cvt_color(bgr, &mut lab, imgproc::COLOR_BGR2Lab, 0)?;
     let mut ch = Vector::<Mat>::new();
@@ -124,7 +128,7 @@ pub fn greenness(bgr: &Mat) -> Result<Mat, DetectError> {
     let a = ch.get(1)?;
     let mut g = Mat::default();
     a.convert_to(&mut g, CV_8U, -4.0, 640.0)?;
-    Ok(g)
+    Ok((ch.get(0)?, g))
 }
 
 /// The lowest greenness threshold: a* at least 6 units toward green.
@@ -178,7 +182,7 @@ pub fn compute(small: &Mat, p: &DetectParams) -> Result<Masks, DetectError> {
         255.0,
         imgproc::THRESH_BINARY,
     )?;
-    let g8 = greenness(small)?;
+    let (lightness, g8) = lightness_and_greenness(small)?;
     let g_otsu = otsu_above(g8.data_bytes()?, 0).max(GREENNESS_FLOOR);
     let mut by_a = Mat::default();
     imgproc::threshold(&g8, &mut by_a, g_otsu, 255.0, imgproc::THRESH_BINARY)?;
@@ -205,6 +209,7 @@ pub fn compute(small: &Mat, p: &DetectParams) -> Result<Masks, DetectError> {
         leaf,
         flower,
         canopy,
+        lightness,
     })
 }
 

@@ -6,7 +6,10 @@
 //! touching canopies is lower than either peak. Local maxima (a dilation
 //! test), thinned greedily by a minimum spacing, are the watershed markers;
 //! the watershed runs on the inverted density, so boundaries follow the
-//! saddles. Regions with too little canopy are dropped.
+//! saddles. Where canopies close over the bench the density is a plateau;
+//! there the crowns, higher and less shaded than the leaves where two
+//! plants meet, add the seeds the plateau lacks (see [`split`]). Regions
+//! with too little canopy are dropped.
 
 use std::collections::VecDeque;
 
@@ -32,7 +35,8 @@ pub struct Seed {
 pub struct Segmentation {
     /// Watershed labels (CV_32S): 1 background, >= 2 plants.
     pub labels: Mat,
-    /// The canopy density (CV_32F, 0..1).
+    /// The canopy density (CV_32F, 0..1), unweighted by lightness: the
+    /// canopy's own centre is taken from it.
     pub density: Mat,
     /// The plants' seeds.
     pub seeds: Vec<Seed>,
@@ -42,16 +46,21 @@ pub struct Segmentation {
 /// three box passes (about a Gaussian of sigma `sigma_frac` pot radii `r`),
 /// mirrored at the frame's edges so that a canopy cut by the edge keeps its
 /// peak near the edge.
-fn density(m: &Masks, r: f64, sigma_frac: f64, p: &DetectParams) -> Result<Mat, DetectError> {
-    let mut f = Mat::default();
-    m.canopy.convert_to(&mut f, CV_32F, 1.0 / 255.0, 0.0)?;
+fn density(
+    m: &Masks,
+    r: f64,
+    sigma_frac: f64,
+    crown_weight: f64,
+    flower_weight: f64,
+) -> Result<Mat, DetectError> {
+    let f = crown_weighted(m, crown_weight)?;
     let sigma = (sigma_frac * r).max(1.5);
     // Three box passes of width b approximate a Gaussian of sigma
     // sqrt(3 (b^2 - 1) / 12) = sqrt((b^2 - 1) / 4).
     let b = (((4.0 * sigma * sigma + 1.0).sqrt().round() as i32) | 1).max(3);
     let mut fl = Mat::default();
     m.flower
-        .convert_to(&mut fl, CV_32F, p.flower_weight / 255.0, 0.0)?;
+        .convert_to(&mut fl, CV_32F, flower_weight / 255.0, 0.0)?;
     let mut density = Mat::default();
     core::add(&f, &fl, &mut density, &core::no_array(), -1)?;
     for _ in 0..3 {
@@ -68,6 +77,52 @@ fn density(m: &Masks, r: f64, sigma_frac: f64, p: &DetectParams) -> Result<Mat, 
     Ok(density)
 }
 
+/// The canopy mask (0..1) weighted by `1 + w l`, where `l` is the
+/// lightness over the frame's 90th percentile of canopy lightness (at
+/// most [`CROWN_LIGHT_CAP`]), scaled by `1 / (1 + w CROWN_LIGHT_CAP)`: a plant's crown stands higher and less shaded than the leaves
+/// where two canopies meet, so its density peak sits nearer the stem even
+/// where the canopies close over the bench.
+fn crown_weighted(m: &Masks, w: f64) -> Result<Mat, DetectError> {
+    let mut f = Mat::default();
+    m.canopy.convert_to(&mut f, CV_32F, 1.0 / 255.0, 0.0)?;
+    if w <= 0.0 {
+        return Ok(f);
+    }
+    let light = m.lightness.data_bytes()?;
+    let mut hist = [0usize; 256];
+    let mut n = 0usize;
+    for (l, c) in light.iter().zip(m.canopy.data_bytes()?) {
+        if *c != 0 {
+            hist[*l as usize] += 1;
+            n += 1;
+        }
+    }
+    if n == 0 {
+        return Ok(f);
+    }
+    let mut acc = 0usize;
+    let mut l90 = 255usize;
+    for (i, c) in hist.iter().enumerate() {
+        acc += c;
+        if acc * 10 >= n * 9 {
+            l90 = i;
+            break;
+        }
+    }
+    // Scaled so that the density stays within 0..1 (the flood's levels).
+    let top = 1.0 + w * CROWN_LIGHT_CAP;
+    let gain: Vec<f32> = (0..256)
+        .map(|l| ((1.0 + w * (l as f64 / l90.max(1) as f64).min(CROWN_LIGHT_CAP)) / top) as f32)
+        .collect();
+    for (v, l) in f.data_typed_mut::<f32>()?.iter_mut().zip(light) {
+        *v *= gain[*l as usize];
+    }
+    Ok(f)
+}
+
+/// The largest lightness ratio that counts in [`crown_weighted`].
+const CROWN_LIGHT_CAP: f64 = 1.5;
+
 /// Local maxima of the density above the floor that a plant of the
 /// smallest canopy area would reach, thinned greedily (strongest first) to
 /// a spacing of `spacing` px: `(density, x, y)`, strongest first.
@@ -76,6 +131,7 @@ fn peaks(
     r: f64,
     sigma_frac: f64,
     spacing: f64,
+    crown_weight: f64,
     p: &DetectParams,
 ) -> Result<Vec<(f64, f64, f64)>, DetectError> {
     let (w, h) = (density.cols(), density.rows());
@@ -96,7 +152,8 @@ fn peaks(
     // The density a disc of the smallest canopy area reaches at its centre.
     let min_area = p.min_canopy_fraction * std::f64::consts::PI * r * r;
     let a_min = min_area / std::f64::consts::PI;
-    let floor = (1.0 - (-a_min / (2.0 * sigma * sigma)).exp()) * 0.5;
+    let floor = (1.0 - (-a_min / (2.0 * sigma * sigma)).exp()) * 0.5
+        / (1.0 + crown_weight.max(0.0) * CROWN_LIGHT_CAP);
     let mut cands: Vec<(f64, f64, f64)> = Vec::new();
     for y in 0..h as usize {
         for x in 0..w as usize {
@@ -118,15 +175,31 @@ fn peaks(
 }
 
 /// Split the canopy mask at working resolution; `r` is the expected pot
-/// radius (working px): density peaks at sigma 0.55 `r` spaced by
-/// `marker_spacing` `r`, then the seeded watershed.
+/// radius (working px). Seeds are the peaks of the canopy density (sigma
+/// 0.55 `r`) spaced by `marker_spacing` `r`, joined by the peaks of the
+/// crown-weighted density (see [`crown_weighted`]) that lie at least that
+/// far from all of them: where canopies close over the bench the plain
+/// density is a plateau with one peak for several plants, but their crowns
+/// still stand out. The seeded watershed then runs on the plain density.
 pub fn split(m: &Masks, r: f64, p: &DetectParams) -> Result<Segmentation, DetectError> {
-    let density = density(m, r, 0.55, p)?;
-    let peaks = peaks(&density, r, 0.55, p.marker_spacing * r, p)?;
-    watershed(m, density, r, &peaks)
+    let plain = density(m, r, 0.55, 0.0, p.flower_weight)?;
+    let spacing = p.marker_spacing * r;
+    let mut seeds = peaks(&plain, r, 0.55, spacing, 0.0, p)?;
+    if p.crown_weight > 0.0 {
+        let crown = density(m, r, 0.55, p.crown_weight, p.flower_weight)?;
+        for c in peaks(&crown, r, 0.55, spacing, p.crown_weight, p)? {
+            if seeds
+                .iter()
+                .all(|q| (q.1 - c.1).hypot(q.2 - c.2) >= spacing)
+            {
+                seeds.push(c);
+            }
+        }
+    }
+    watershed(m, plain, r, &seeds)
 }
 
-/// The seeded watershed of the canopy from the given seeds
+/// The seeded watershed of the canopy on `density` from the given seeds
 /// `(density, x, y)` (working px): background is everything farther than
 /// half a pot radius from the canopy.
 fn watershed(
