@@ -6,8 +6,13 @@
 //! pose, each fixture's detector searches the laser spot near the image of
 //! the beam (from the frame's ground-truth camera and pose: the camera
 //! model and the commands, never the spot itself).
+//!
+//! Before criterion's runs, a table of the median time of each stage of
+//! the pipeline and of the whole frame, the baseline's median and their
+//! ratio, from a few passes over the frames; after them, the ratio of
+//! criterion's own medians.
 
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::Criterion;
 use opencv::core::{Mat, Size};
 use opencv::imgproc;
 use opencv::prelude::*;
@@ -72,11 +77,9 @@ fn frames() -> Vec<(Mat, Beam)> {
     out
 }
 
-fn bench(c: &mut Criterion) {
-    let _ = opencv::core::set_num_threads(1);
-    let frames = frames();
+fn detectors(frames: &[(Mat, Beam)]) -> Vec<Detector> {
     // The nominal camera at 1280 x 960: 65 mm rims at about 0.58 mm/px.
-    let mut dets: Vec<Detector> = frames
+    frames
         .iter()
         .map(|(_, beam)| {
             Detector::new(DetectParams {
@@ -86,7 +89,53 @@ fn bench(c: &mut Criterion) {
             })
             .expect("valid parameters")
         })
-        .collect();
+        .collect()
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+}
+
+/// Median per stage and per frame over `passes` passes (after one warm-up
+/// pass), and the baseline's median over the same frames.
+fn stage_table(frames: &[(Mat, Beam)], passes: usize) {
+    let mut dets = detectors(frames);
+    for (d, (f, _)) in dets.iter_mut().zip(frames) {
+        d.detect(f).expect("detect");
+    }
+    let mut stages: Vec<Vec<f64>> = vec![Vec::new(); 7];
+    let mut total = Vec::new();
+    let mut base = Vec::new();
+    for _ in 0..passes {
+        for (d, (f, _)) in dets.iter_mut().zip(frames) {
+            let t = std::time::Instant::now();
+            d.detect(f).expect("detect");
+            total.push(t.elapsed().as_secs_f64() * 1e3);
+            for (k, (_, ms)) in d.stage_times().named().iter().enumerate() {
+                stages[k].push(*ms);
+            }
+            let t = std::time::Instant::now();
+            baseline::detect(f).expect("baseline");
+            base.push(t.elapsed().as_secs_f64() * 1e3);
+        }
+    }
+    let names = detect::StageTimes::default().named();
+    println!(
+        "stages, median ms over {} frames of 1280 x 960, one thread:",
+        total.len()
+    );
+    for ((name, _), v) in names.iter().zip(stages) {
+        println!("  {name:<12} {:7.2}", median(v));
+    }
+    let (t, b) = (median(total), median(base));
+    println!("  {:<12} {t:7.2}", "frame");
+    println!("  {:<12} {b:7.2}", "baseline");
+    println!("  {:<12} {:7.2}x", "ratio", b / t);
+}
+
+fn bench(c: &mut Criterion, frames: &[(Mat, Beam)]) {
+    let mut dets = detectors(frames);
     let mut i = 0;
     c.bench_function("serra_detect_1280x960", |b| {
         b.iter(|| {
@@ -103,5 +152,42 @@ fn bench(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, bench);
-criterion_main!(benches);
+/// Criterion's median estimate (ms) of a benchmark, from its output folder.
+fn criterion_median(name: &str) -> Option<f64> {
+    let root = std::env::var_os("CRITERION_HOME")
+        .map(std::path::PathBuf::from)
+        .or_else(|| {
+            std::env::var_os("CARGO_TARGET_DIR")
+                .map(|t| std::path::PathBuf::from(t).join("criterion"))
+        })
+        .unwrap_or_else(|| {
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../target/criterion")
+        });
+    let text = std::fs::read_to_string(root.join(name).join("new/estimates.json")).ok()?;
+    let v: serde_json::Value = serde_json::from_str(&text).ok()?;
+    Some(v["median"]["point_estimate"].as_f64()? / 1e6)
+}
+
+fn main() {
+    let _ = opencv::core::set_num_threads(1);
+    let frames = frames();
+    // `cargo test --benches` runs this with `--bench` absent: nothing to time.
+    let timing = std::env::args().any(|a| a == "--bench");
+    if timing {
+        stage_table(&frames, 3);
+    }
+    let mut c = Criterion::default().configure_from_args();
+    bench(&mut c, &frames);
+    c.final_summary();
+    if timing {
+        if let (Some(s), Some(b)) = (
+            criterion_median("serra_detect_1280x960"),
+            criterion_median("farmbot_baseline_1280x960"),
+        ) {
+            println!(
+                "criterion medians: serra {s:.2} ms, baseline {b:.2} ms, ratio {:.2}x",
+                b / s
+            );
+        }
+    }
+}

@@ -262,10 +262,45 @@ pub fn frame_size(m: &Mat) -> (u32, u32) {
     (m.cols().max(0) as u32, m.rows().max(0) as u32)
 }
 
+/// Wall time (ms) of each stage of the last frame a [`Detector`] processed.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StageTimes {
+    /// Reduction to working resolution.
+    pub resize_ms: f64,
+    /// Leaf, flower and canopy masks (and the pot radius estimate).
+    pub masks_ms: f64,
+    /// Canopy density, seeds and watershed.
+    pub split_ms: f64,
+    /// The rim edge image.
+    pub rim_edges_ms: f64,
+    /// Per-plant measures and rim fits.
+    pub measure_ms: f64,
+    /// Empty pots.
+    pub empty_pots_ms: f64,
+    /// The laser spot.
+    pub laser_ms: f64,
+}
+
+impl StageTimes {
+    /// The stages' names and times, in pipeline order.
+    pub fn named(&self) -> [(&'static str, f64); 7] {
+        [
+            ("resize", self.resize_ms),
+            ("masks", self.masks_ms),
+            ("split", self.split_ms),
+            ("rim_edges", self.rim_edges_ms),
+            ("measure", self.measure_ms),
+            ("empty_pots", self.empty_pots_ms),
+            ("laser", self.laser_ms),
+        ]
+    }
+}
+
 /// The detector: parameters and reusable buffers. One per thread.
 pub struct Detector {
     params: DetectParams,
     small: Mat,
+    stages: StageTimes,
 }
 
 impl Detector {
@@ -275,6 +310,7 @@ impl Detector {
         Ok(Self {
             params,
             small: Mat::default(),
+            stages: StageTimes::default(),
         })
     }
 
@@ -295,6 +331,11 @@ impl Detector {
     /// The parameters.
     pub fn params(&self) -> &DetectParams {
         &self.params
+    }
+
+    /// The stage times of the last frame.
+    pub fn stage_times(&self) -> StageTimes {
+        self.stages
     }
 
     /// Detect plants, empty pots and the laser spot in one BGR frame.
@@ -407,14 +448,24 @@ impl Detector {
             None
         };
         let ms = |d: std::time::Duration| d.as_secs_f64() * 1e3;
+        self.stages = StageTimes {
+            resize_ms: ms(t_resize),
+            masks_ms: ms(t_masks - t_resize),
+            split_ms: ms(t_split - t_masks),
+            rim_edges_ms: ms(t_edges - t_split),
+            measure_ms: ms(t_measure - t_edges),
+            empty_pots_ms: ms(t_empty - t_measure),
+            laser_ms: ms(t0.elapsed() - t_empty),
+        };
+        let st = &self.stages;
         tracing::debug!(
-            resize_ms = ms(t_resize),
-            masks_ms = ms(t_masks - t_resize),
-            split_ms = ms(t_split - t_masks),
-            rim_edges_ms = ms(t_edges - t_split),
-            measure_ms = ms(t_measure - t_edges),
-            empty_pots_ms = ms(t_empty - t_measure),
-            laser_ms = ms(t0.elapsed() - t_empty),
+            resize_ms = st.resize_ms,
+            masks_ms = st.masks_ms,
+            split_ms = st.split_ms,
+            rim_edges_ms = st.rim_edges_ms,
+            measure_ms = st.measure_ms,
+            empty_pots_ms = st.empty_pots_ms,
+            laser_ms = st.laser_ms,
             "detect stages"
         );
         // Report in the ground-truth convention: the origin at the top-left
