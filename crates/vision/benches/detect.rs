@@ -152,8 +152,9 @@ fn bench(c: &mut Criterion, frames: &[(Mat, Beam)]) {
     });
 }
 
-/// Criterion's median estimate (ms) of a benchmark, from its output folder.
-fn criterion_median(name: &str) -> Option<f64> {
+/// Criterion's median estimate (ms) of a benchmark, from its output folder,
+/// when written since `since`.
+fn criterion_median(name: &str, since: std::time::SystemTime) -> Option<f64> {
     let root = std::env::var_os("CRITERION_HOME")
         .map(std::path::PathBuf::from)
         .or_else(|| {
@@ -163,12 +164,17 @@ fn criterion_median(name: &str) -> Option<f64> {
         .unwrap_or_else(|| {
             std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../target/criterion")
         });
-    let text = std::fs::read_to_string(root.join(name).join("new/estimates.json")).ok()?;
+    let file = root.join(name).join("new/estimates.json");
+    if std::fs::metadata(&file).ok()?.modified().ok()? < since {
+        return None;
+    }
+    let text = std::fs::read_to_string(file).ok()?;
     let v: serde_json::Value = serde_json::from_str(&text).ok()?;
     Some(v["median"]["point_estimate"].as_f64()? / 1e6)
 }
 
 fn main() {
+    let start = std::time::SystemTime::now();
     let _ = opencv::core::set_num_threads(1);
     let frames = frames();
     // `cargo test --benches` runs this with `--bench` absent: nothing to time.
@@ -181,8 +187,8 @@ fn main() {
     c.final_summary();
     if timing {
         if let (Some(s), Some(b)) = (
-            criterion_median("serra_detect_1280x960"),
-            criterion_median("farmbot_baseline_1280x960"),
+            criterion_median("serra_detect_1280x960", start),
+            criterion_median("farmbot_baseline_1280x960", start),
         ) {
             println!(
                 "criterion medians: serra {s:.2} ms, baseline {b:.2} ms, ratio {:.2}x",

@@ -416,7 +416,14 @@ impl Detector {
         let laser_spot = if self.params.laser {
             match laser_off {
                 Some(off) => laser::find_spot_difference(bgr, off)?,
-                None => match laser::find_spot(bgr)?.filter(|s| {
+                // The core's centroid in the band (the search), and its
+                // refined centre too (as before the search was narrowed).
+                None => match laser::find_spot_near(
+                    bgr,
+                    self.params.laser_beam_px,
+                    self.params.laser_band_px,
+                )?
+                .filter(|s| {
                     self.params.laser_beam_px.is_none_or(|(a, b)| {
                         laser::dist_to_segment(s.center_px, a, b) <= self.params.laser_band_px
                     })

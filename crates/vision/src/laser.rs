@@ -43,10 +43,33 @@ const MAX_CORE_R: f64 = 14.0;
 
 /// Single-frame laser spot detection (see the module docs).
 pub fn find_spot(bgr: &Mat) -> Result<Option<LaserSpot>, DetectError> {
+    find_spot_near(bgr, None, 0.0)
+}
+
+/// [`find_spot`] near the image of the laser beam (two end points, px):
+/// only the cores whose centre lies within `band_px` of that segment count,
+/// and only the band's bounding box (widened by a largest core's diameter,
+/// so that every core centred in the band is seen whole) is searched.
+/// Without `beam`, the whole frame.
+pub fn find_spot_near(
+    bgr: &Mat,
+    beam: Option<([f64; 2], [f64; 2])>,
+    band_px: f64,
+) -> Result<Option<LaserSpot>, DetectError> {
+    let (w, h) = (bgr.cols(), bgr.rows());
+    let rect = match beam {
+        // A core that reaches past the box is wider than a core may be.
+        Some((a, b)) => match band_rect(a, b, band_px + 2.0 * MAX_CORE_R + 2.0, w, h) {
+            Some(r) => r,
+            None => return Ok(None),
+        },
+        None => Rect::new(0, 0, w, h),
+    };
+    let roi = Mat::roi(bgr, rect)?;
     // Saturated red with green and blue well up: a near-white core.
     let mut core_mask = Mat::default();
     core::in_range(
-        bgr,
+        &roi,
         &core::Scalar::new(130.0, 130.0, 245.0, 0.0),
         &core::Scalar::new(255.0, 255.0, 255.0, 0.0),
         &mut core_mask,
@@ -54,23 +77,29 @@ pub fn find_spot(bgr: &Mat) -> Result<Option<LaserSpot>, DetectError> {
     if core::count_non_zero(&core_mask)? == 0 {
         return Ok(None);
     }
+    // Connected components only over the cores' bounding box (the labels
+    // of a full frame cost far more than the few cores in it).
+    let nz = imgproc::bounding_rect(&core_mask)?;
+    let sub = Mat::roi(&core_mask, nz)?;
+    let (ox, oy) = (rect.x + nz.x, rect.y + nz.y);
     let mut labels = Mat::default();
     let mut stats = Mat::default();
     let mut cents = Mat::default();
     let n = imgproc::connected_components_with_stats(
-        &core_mask,
+        &sub,
         &mut labels,
         &mut stats,
         &mut cents,
         8,
         core::CV_32S,
     )?;
+    let frame = Frame::of(bgr)?;
     let mut best: Option<LaserSpot> = None;
     for i in 1..n {
         let st = |k| stats.at_2d::<i32>(i, k).copied();
         let (x, y, bw, bh, area) = (
-            st(imgproc::CC_STAT_LEFT)?,
-            st(imgproc::CC_STAT_TOP)?,
+            st(imgproc::CC_STAT_LEFT)? + ox,
+            st(imgproc::CC_STAT_TOP)? + oy,
             st(imgproc::CC_STAT_WIDTH)?,
             st(imgproc::CC_STAT_HEIGHT)?,
             st(imgproc::CC_STAT_AREA)?,
@@ -84,12 +113,20 @@ pub fn find_spot(bgr: &Mat) -> Result<Option<LaserSpot>, DetectError> {
         if roundness < 0.45 || aspect < 0.55 {
             continue;
         }
-        let c = [*cents.at_2d::<f64>(i, 0)?, *cents.at_2d::<f64>(i, 1)?];
-        let Some(score) = score_candidate(bgr, c, rad.max(1.0), Rect::new(x, y, bw, bh))? else {
+        let c = [
+            *cents.at_2d::<f64>(i, 0)? + f64::from(ox),
+            *cents.at_2d::<f64>(i, 1)? + f64::from(oy),
+        ];
+        if let Some((a, b)) = beam {
+            if dist_to_segment(c, a, b) > band_px {
+                continue;
+            }
+        }
+        let Some(score) = score_candidate(&frame, c, rad.max(1.0), Rect::new(x, y, bw, bh)) else {
             continue;
         };
         if score >= 1.0 && best.map(|b| score > b.score).unwrap_or(true) {
-            let center = weighted_centre(bgr, None, c, rad.max(1.0) * 2.0 + 2.0)?;
+            let center = weighted_centre(&frame, None, c, rad.max(1.0) * 2.0 + 2.0);
             best = Some(LaserSpot {
                 center_px: center,
                 radius_px: rad,
@@ -100,15 +137,58 @@ pub fn find_spot(bgr: &Mat) -> Result<Option<LaserSpot>, DetectError> {
     Ok(best)
 }
 
+/// The bounding box of the segment `a`-`b` widened by `pad` px, clipped to
+/// a `w` x `h` frame; `None` when too little of it is in the frame.
+fn band_rect(a: [f64; 2], b: [f64; 2], pad: f64, w: i32, h: i32) -> Option<Rect> {
+    let x0 = (a[0].min(b[0]) - pad).floor().max(0.0) as i32;
+    let y0 = (a[1].min(b[1]) - pad).floor().max(0.0) as i32;
+    let x1 = ((a[0].max(b[0]) + pad).ceil() as i32).min(w - 1);
+    let y1 = ((a[1].max(b[1]) + pad).ceil() as i32).min(h - 1);
+    if x1 <= x0 + 4 || y1 <= y0 + 4 {
+        return None;
+    }
+    Some(Rect::new(x0, y0, x1 - x0 + 1, y1 - y0 + 1))
+}
+
+/// An 8-bit BGR frame's pixels as one slice (per-pixel OpenCV access
+/// costs a call and its checks per pixel).
+struct Frame<'a> {
+    data: std::borrow::Cow<'a, [u8]>,
+    w: i32,
+    h: i32,
+}
+
+impl<'a> Frame<'a> {
+    fn of(m: &'a Mat) -> Result<Self, DetectError> {
+        if m.typ() != core::CV_8UC3 {
+            return Err(DetectError::Frame(format!(
+                "expected 8-bit 3-channel BGR, got type {}",
+                m.typ()
+            )));
+        }
+        let data = if m.is_continuous() {
+            std::borrow::Cow::Borrowed(m.data_bytes()?)
+        } else {
+            std::borrow::Cow::Owned(m.try_clone()?.data_bytes()?.to_vec())
+        };
+        Ok(Self {
+            data,
+            w: m.cols(),
+            h: m.rows(),
+        })
+    }
+
+    /// The (B, G, R) pixel at column `x`, row `y` (inside the frame).
+    fn px(&self, x: i32, y: i32) -> [u8; 3] {
+        let i = 3 * (y as usize * self.w as usize + x as usize);
+        [self.data[i], self.data[i + 1], self.data[i + 2]]
+    }
+}
+
 /// Score a saturated core: whiteness of the core, redness of the halo,
 /// falloff from core to halo to surround. `None` when a test fails.
-fn score_candidate(
-    bgr: &Mat,
-    c: [f64; 2],
-    rad: f64,
-    bbox: Rect,
-) -> Result<Option<f64>, DetectError> {
-    let (w, h) = (bgr.cols(), bgr.rows());
+fn score_candidate(bgr: &Frame, c: [f64; 2], rad: f64, bbox: Rect) -> Option<f64> {
+    let (w, h) = (bgr.w, bgr.h);
     let outer = rad * 3.0 + 4.0;
     let x0 = ((c[0] - outer).floor() as i32).max(0);
     let y0 = ((c[1] - outer).floor() as i32).max(0);
@@ -130,7 +210,7 @@ fn score_candidate(
             } else {
                 continue;
             };
-            let px = bgr.at_2d::<core::Vec3b>(y, x)?;
+            let px = bgr.px(x, y);
             for k in 0..3 {
                 sum[ring][k] += f64::from(px[k]);
             }
@@ -138,7 +218,7 @@ fn score_candidate(
         }
     }
     if cnt.contains(&0.0) {
-        return Ok(None);
+        return None;
     }
     let mean = |r: usize, k: usize| sum[r][k] / cnt[r];
     let core_gb = 0.5 * (mean(0, 0) + mean(0, 1));
@@ -147,27 +227,22 @@ fn score_candidate(
     let falloff = lum(0) - lum(2);
     // A laser core is near white; the halo is red; the spot stands out.
     if core_gb < 150.0 || halo_red < 20.0 || falloff < 40.0 || mean(1, 2) < 100.0 {
-        return Ok(None);
+        return None;
     }
     // Halo redness must exceed the surround's (a red flower around a
     // white speck is red everywhere).
     let surround_red = mean(2, 2) - 0.5 * (mean(2, 0) + mean(2, 1));
     if halo_red < surround_red + 20.0 {
-        return Ok(None);
+        return None;
     }
     let score = (core_gb / 200.0) * (halo_red / 50.0) * (falloff / 80.0);
-    Ok(Some(score.max(0.0)))
+    Some(score.max(0.0))
 }
 
 /// Intensity-weighted centroid of `R + G + B` (or of the difference to
 /// `off`) above the local background, within `radius` of `c`.
-fn weighted_centre(
-    on: &Mat,
-    off: Option<&Mat>,
-    c: [f64; 2],
-    radius: f64,
-) -> Result<[f64; 2], DetectError> {
-    let (w, h) = (on.cols(), on.rows());
+fn weighted_centre(on: &Frame, off: Option<&Frame>, c: [f64; 2], radius: f64) -> [f64; 2] {
+    let (w, h) = (on.w, on.h);
     let x0 = ((c[0] - radius).floor() as i32).max(0);
     let y0 = ((c[1] - radius).floor() as i32).max(0);
     let x1 = ((c[0] + radius).ceil() as i32).min(w - 1);
@@ -179,10 +254,10 @@ fn weighted_centre(
             if d > radius {
                 continue;
             }
-            let p = on.at_2d::<core::Vec3b>(y, x)?;
+            let p = on.px(x, y);
             let mut v = f64::from(p[0]) + f64::from(p[1]) + f64::from(p[2]);
             if let Some(off) = off {
-                let q = off.at_2d::<core::Vec3b>(y, x)?;
+                let q = off.px(x, y);
                 v -= f64::from(q[0]) + f64::from(q[1]) + f64::from(q[2]);
             }
             vals.push((x, y, v, d));
@@ -204,9 +279,9 @@ fn weighted_centre(
         sy += wv * f64::from(y);
     }
     if s > 0.0 {
-        Ok([sx / s, sy / s])
+        [sx / s, sy / s]
     } else {
-        Ok(c)
+        c
     }
 }
 
@@ -235,17 +310,10 @@ pub fn find_spot_tophat_sized(
 ) -> Result<Option<LaserSpot>, DetectError> {
     let (w, h) = (bgr.cols(), bgr.rows());
     let rect = match beam {
-        Some((a, b)) => {
-            let pad = band_px + 12.0;
-            let x0 = (a[0].min(b[0]) - pad).floor().max(0.0) as i32;
-            let y0 = (a[1].min(b[1]) - pad).floor().max(0.0) as i32;
-            let x1 = ((a[0].max(b[0]) + pad).ceil() as i32).min(w - 1);
-            let y1 = ((a[1].max(b[1]) + pad).ceil() as i32).min(h - 1);
-            if x1 <= x0 + 4 || y1 <= y0 + 4 {
-                return Ok(None);
-            }
-            Rect::new(x0, y0, x1 - x0 + 1, y1 - y0 + 1)
-        }
+        Some((a, b)) => match band_rect(a, b, band_px + 12.0, w, h) {
+            Some(r) => r,
+            None => return Ok(None),
+        },
         None => Rect::new(0, 0, w, h),
     };
     let roi = Mat::roi(bgr, rect)?;
@@ -420,7 +488,7 @@ pub fn find_spot_difference(on: &Mat, off: &Mat) -> Result<Option<LaserSpot>, De
     let Some((_, c, rad)) = best else {
         return Ok(None);
     };
-    let center = weighted_centre(on, Some(off), c, rad + 3.0)?;
+    let center = weighted_centre(&Frame::of(on)?, Some(&Frame::of(off)?), c, rad + 3.0);
     Ok(Some(LaserSpot {
         center_px: center,
         radius_px: rad,
