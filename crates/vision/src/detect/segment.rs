@@ -11,8 +11,6 @@
 //! plants meet, add the seeds the plateau lacks (see [`split`]). Regions
 //! with too little canopy are dropped.
 
-use std::collections::VecDeque;
-
 use opencv::core::{self, Mat, Point, Scalar, Size, CV_32F, CV_32S};
 use opencv::imgproc;
 use opencv::prelude::*;
@@ -263,7 +261,7 @@ fn watershed(
 fn flood(markers: &mut Mat, density: &Mat, w: usize, h: usize) -> Result<(), DetectError> {
     let dens = density.data_typed::<f32>()?;
     let lab = markers.data_typed_mut::<i32>()?;
-    let mut queue = LevelQueue::new(FLOOD_LEVELS);
+    let mut queue = LevelQueue::new(FLOOD_LEVELS, w * h);
     let key = |i: usize| (dens[i].clamp(0.0, 1.0) * (FLOOD_LEVELS - 1) as f32) as usize;
     for (i, l) in lab.iter().enumerate().take(w * h) {
         if *l >= 2 {
@@ -301,25 +299,40 @@ const FLOOD_LEVELS: usize = 4096;
 /// A priority queue over a fixed number of levels (a hierarchical queue,
 /// as in Meyer's watershed): the highest level first, first in first out
 /// within a level; O(1) per push and amortised O(1) per pop where a binary
-/// heap pays O(log n).
+/// heap pays O(log n). Items are indices below the capacity, each in the
+/// queue at most once at a time (the flood pushes a pixel once): every
+/// level is a list linked through one array, which costs no allocation per
+/// level (a deque per level was half the flood's time).
 struct LevelQueue {
-    levels: Vec<VecDeque<usize>>,
+    head: Vec<usize>,
+    tail: Vec<usize>,
+    next: Vec<usize>,
     top: usize,
     len: usize,
 }
 
+/// The end of a level's list.
+const NONE: usize = usize::MAX;
+
 impl LevelQueue {
-    fn new(n: usize) -> Self {
+    fn new(n: usize, capacity: usize) -> Self {
         Self {
-            levels: (0..n.max(1)).map(|_| VecDeque::new()).collect(),
+            head: vec![NONE; n.max(1)],
+            tail: vec![NONE; n.max(1)],
+            next: vec![NONE; capacity],
             top: 0,
             len: 0,
         }
     }
 
     fn push(&mut self, level: usize, item: usize) {
-        let level = level.min(self.levels.len() - 1);
-        self.levels[level].push_back(item);
+        let level = level.min(self.head.len() - 1);
+        self.next[item] = NONE;
+        match self.tail[level] {
+            NONE => self.head[level] = item,
+            t => self.next[t] = item,
+        }
+        self.tail[level] = item;
         self.top = self.top.max(level);
         self.len += 1;
     }
@@ -329,7 +342,12 @@ impl LevelQueue {
             return None;
         }
         loop {
-            if let Some(i) = self.levels[self.top].pop_front() {
+            let i = self.head[self.top];
+            if i != NONE {
+                self.head[self.top] = self.next[i];
+                if self.head[self.top] == NONE {
+                    self.tail[self.top] = NONE;
+                }
                 self.len -= 1;
                 return Some(i);
             }
@@ -344,7 +362,7 @@ mod tests {
 
     #[test]
     fn the_level_queue_pops_highest_first_and_fifo_within_a_level() {
-        let mut q = LevelQueue::new(8);
+        let mut q = LevelQueue::new(8, 1000);
         for (lvl, item) in [(2, 20), (5, 50), (2, 21), (7, 70), (5, 51), (0, 0)] {
             q.push(lvl, item);
         }
