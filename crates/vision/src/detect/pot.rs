@@ -175,31 +175,35 @@ fn fit_rim(
     let (ex, ey) = (im.scale / sx, im.scale / sy);
     // Edge pixels off the canopy, with their unit gradient.
     let mut edge_pts: Vec<(f64, f64, f64, f64)> = Vec::new();
-    for (lx, ly) in (y0..=y1).flat_map(|y| (x0..=x1).map(move |x| (x as usize, y as usize))) {
-        let i = ly * im.w + lx;
-        if im.edges[i] == 0 {
-            continue;
-        }
-        let (u, vv) = (lx as f64, ly as f64);
-        let (g0, g1) = (f64::from(im.gx[i]), f64::from(im.gy[i]));
-        let gn = g0.hypot(g1);
-        if gn < 1.0 {
-            continue;
-        }
-        if let Some((c, cw, ch)) = canopy {
-            let cx = (((u + 0.5) * ex) as usize).min(cw - 1);
-            let cy = (((vv + 0.5) * ey) as usize).min(ch - 1);
-            let near = |x: usize, y: usize| c[y * cw + x] != 0;
-            if near(cx, cy)
-                || near(cx.saturating_sub(1), cy)
-                || near((cx + 1).min(cw - 1), cy)
-                || near(cx, cy.saturating_sub(1))
-                || near(cx, (cy + 1).min(ch - 1))
-            {
+    // Nested loops, not a flat-mapped iterator of (x, y) pairs: that was
+    // most of the rim fit's time (edge pixels are few).
+    for ly in y0 as usize..=y1 as usize {
+        for lx in x0 as usize..=x1 as usize {
+            let i = ly * im.w + lx;
+            if im.edges[i] == 0 {
                 continue;
             }
+            let (u, vv) = (lx as f64, ly as f64);
+            let (g0, g1) = (f64::from(im.gx[i]), f64::from(im.gy[i]));
+            let gn = g0.hypot(g1);
+            if gn < 1.0 {
+                continue;
+            }
+            if let Some((c, cw, ch)) = canopy {
+                let cx = (((u + 0.5) * ex) as usize).min(cw - 1);
+                let cy = (((vv + 0.5) * ey) as usize).min(ch - 1);
+                let near = |x: usize, y: usize| c[y * cw + x] != 0;
+                if near(cx, cy)
+                    || near(cx.saturating_sub(1), cy)
+                    || near((cx + 1).min(cw - 1), cy)
+                    || near(cx, cy.saturating_sub(1))
+                    || near(cx, (cy + 1).min(ch - 1))
+                {
+                    continue;
+                }
+            }
+            edge_pts.push((u, vv, g0 / gn, g1 / gn));
         }
-        edge_pts.push((u, vv, g0 / gn, g1 / gn));
     }
     // A first circle by gradient voting near the guess, so that a guess a
     // third of a radius off still finds its rim; the robust fit follows.
@@ -330,18 +334,38 @@ fn vote(pts: &[(f64, f64, f64, f64)], guess: [f64; 2], r: f64) -> Option<([f64; 
     let (ox, oy) = (guess[0] - reach, guess[1] - reach);
     let mut acc = vec![0.0f32; n * n];
     let (r_lo, r_hi) = ((0.65 * r).floor() as i32, (1.35 * r).ceil() as i32);
+    // A centre `c` falls in the accumulator when `0 <= c` and `round(c) <
+    // n`, that is `c < n - 0.5`: tested first, so that only the votes that
+    // land are rounded, and by hand (`f64::round` is a libm call on the
+    // baseline x86-64 target; for `0 <= c < n` this is the same rounding,
+    // half away from zero). The voting was a third of the rim fit's time.
+    let lim = n as f64 - 0.5;
+    let round = |c: f64| {
+        let t = c as usize;
+        if c - t as f64 >= 0.5 {
+            t + 1
+        } else {
+            t
+        }
+    };
+    let ws: Vec<f32> = (r_lo.max(1)..=r_hi)
+        .map(|rho| (1.0 / f64::from(rho)) as f32)
+        .collect();
     for &(u, v, g0, g1) in pts {
-        for rho in r_lo.max(1)..=r_hi {
-            let rho = f64::from(rho);
-            let w = (1.0 / rho) as f32;
-            for sgn in [-1.0, 1.0] {
+        for sgn in [-1.0, 1.0] {
+            // Along the ray the centre moves monotonically: once in the
+            // accumulator and out again, it stays out. (No cell gets votes
+            // from both senses of one point, so the sums add in the same
+            // order as one sense after the other at each radius would.)
+            let mut was_in = false;
+            for (rho, &w) in (r_lo.max(1)..=r_hi).zip(&ws) {
+                let rho = f64::from(rho);
                 let (cx, cy) = (u + sgn * rho * g0 - ox, v + sgn * rho * g1 - oy);
-                if cx < 0.0 || cy < 0.0 {
-                    continue;
-                }
-                let (ix, iy) = (cx.round() as usize, cy.round() as usize);
-                if ix < n && iy < n {
-                    acc[iy * n + ix] += w;
+                if (0.0..lim).contains(&cx) && (0.0..lim).contains(&cy) {
+                    acc[round(cy) * n + round(cx)] += w;
+                    was_in = true;
+                } else if was_in {
+                    break;
                 }
             }
         }
