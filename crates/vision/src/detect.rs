@@ -300,6 +300,7 @@ impl StageTimes {
 pub struct Detector {
     params: DetectParams,
     small: Mat,
+    edges: pot::RimEdges,
     stages: StageTimes,
 }
 
@@ -310,6 +311,7 @@ impl Detector {
         Ok(Self {
             params,
             small: Mat::default(),
+            edges: pot::RimEdges::default(),
             stages: StageTimes::default(),
         })
     }
@@ -391,21 +393,15 @@ impl Detector {
         };
         let seg = segment::split(&masks, r_work, &self.params)?;
         let t_split = t0.elapsed();
-        let edges = pot::RimEdges::new(bgr, r_work * s)?;
+        self.edges.update(bgr, r_work * s)?;
+        let edges = &self.edges;
         let t_edges = t0.elapsed();
         let mut plants =
-            measure::measure_all(&edges, &masks, &seg, r_work, s, (sx, sy), &self.params)?;
+            measure::measure_all(edges, &masks, &seg, r_work, s, (sx, sy), &self.params)?;
         let t_measure = t0.elapsed();
         let centres: Vec<[f64; 2]> = plants.iter().map(|p| p.center_px).collect();
-        let empty_pots = pot::empty_pots(
-            &edges,
-            &self.small,
-            &masks,
-            &seg,
-            &centres,
-            r_work,
-            (sx, sy),
-        )?;
+        let empty_pots =
+            pot::empty_pots(edges, &self.small, &masks, &seg, &centres, r_work, (sx, sy))?;
         plants.sort_by(|a, b| {
             let row = |p: &PlantDetection| (p.center_px[1] / (2.0 * r_work * s)).round();
             row(a)

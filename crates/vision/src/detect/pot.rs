@@ -41,7 +41,9 @@ const RIM_RADIUS_PX: f64 = 40.0;
 
 /// The frame's edges for the rim fits, computed once per frame at a scale
 /// where the expected rim radius is about [`RIM_RADIUS_PX`]: a Gaussian
-/// blur (sigma 1.2), Canny (25, 70, L2) and the Sobel gradients.
+/// blur (sigma 1.2), the Sobel gradients and Canny (25, 70, L2) on them.
+/// [`RimEdges::update`] reuses the buffers from frame to frame.
+#[derive(Default)]
 pub struct RimEdges {
     /// Full-resolution px per edge-image px.
     pub scale: f64,
@@ -52,19 +54,26 @@ pub struct RimEdges {
     edges: Vec<u8>,
     gx: Vec<i16>,
     gy: Vec<i16>,
+    buf: [Mat; 6],
 }
 
 impl RimEdges {
     /// The edges of a full-resolution BGR frame for rims of radius `r` px.
     pub fn new(bgr: &Mat, r: f64) -> Result<Self, DetectError> {
+        let mut e = Self::default();
+        e.update(bgr, r)?;
+        Ok(e)
+    }
+
+    /// As [`RimEdges::new`], in place.
+    pub fn update(&mut self, bgr: &Mat, r: f64) -> Result<(), DetectError> {
         let f = (r / RIM_RADIUS_PX).floor().clamp(1.0, 4.0) as i32;
-        let mut grey = Mat::default();
-        imgproc::cvt_color(bgr, &mut grey, imgproc::COLOR_BGR2GRAY, 0)?;
+        let [grey, small, blur, edges, gx, gy] = &mut self.buf;
+        imgproc::cvt_color(bgr, grey, imgproc::COLOR_BGR2GRAY, 0)?;
         let grey = if f > 1 {
-            let mut small = Mat::default();
             imgproc::resize(
-                &grey,
-                &mut small,
+                grey,
+                small,
                 core::Size::new(bgr.cols() / f, bgr.rows() / f),
                 0.0,
                 0.0,
@@ -74,22 +83,17 @@ impl RimEdges {
         } else {
             grey
         };
-        let mut blur = Mat::default();
         imgproc::gaussian_blur(
-            &grey,
-            &mut blur,
+            grey,
+            blur,
             core::Size::new(5, 5),
             1.2,
             1.2,
             core::BORDER_REPLICATE,
         )?;
-        let mut edges = Mat::default();
-        imgproc::canny(&blur, &mut edges, 25.0, 70.0, 3, true)?;
-        let mut gx = Mat::default();
-        let mut gy = Mat::default();
-        for (dx, dy, out) in [(1, 0, &mut gx), (0, 1, &mut gy)] {
+        for (dx, dy, out) in [(1, 0, &mut *gx), (0, 1, &mut *gy)] {
             imgproc::sobel(
-                &blur,
+                blur,
                 out,
                 CV_16S,
                 dx,
@@ -100,18 +104,22 @@ impl RimEdges {
                 core::BORDER_REPLICATE,
             )?;
         }
+        // Canny from these gradients: the same edges as from the image
+        // (its own Sobel is this one), without computing them again.
+        imgproc::canny_derivative(gx, gy, edges, 25.0, 70.0, true)?;
         // The frame's own width and height over the integer factor: the
         // edge image covers (w / f) f full-resolution pixels.
-        let scale = f64::from(bgr.cols()) / f64::from(blur.cols().max(1));
-        Ok(Self {
-            scale,
-            frame_size: [f64::from(bgr.cols()), f64::from(bgr.rows())],
-            w: blur.cols().max(0) as usize,
-            h: blur.rows().max(0) as usize,
-            edges: edges.data_bytes()?.to_vec(),
-            gx: gx.data_typed::<i16>()?.to_vec(),
-            gy: gy.data_typed::<i16>()?.to_vec(),
-        })
+        self.scale = f64::from(bgr.cols()) / f64::from(blur.cols().max(1));
+        self.frame_size = [f64::from(bgr.cols()), f64::from(bgr.rows())];
+        self.w = blur.cols().max(0) as usize;
+        self.h = blur.rows().max(0) as usize;
+        self.edges.clear();
+        self.edges.extend_from_slice(edges.data_bytes()?);
+        self.gx.clear();
+        self.gx.extend_from_slice(gx.data_typed::<i16>()?);
+        self.gy.clear();
+        self.gy.extend_from_slice(gy.data_typed::<i16>()?);
+        Ok(())
     }
 
     fn to_edge(&self, p: [f64; 2]) -> [f64; 2] {
