@@ -369,7 +369,9 @@ impl Detector {
             .unwrap_or_else(|| f64::from(w.min(h)) / 10.0);
         let t0 = std::time::Instant::now();
         let scale = working_scale(r_guess, w, h);
-        if scale > 1 {
+        if scale > 2 && area_downscale(bgr, scale, &mut self.small)? {
+            // Done by hand (see `area_downscale`).
+        } else if scale > 1 {
             imgproc::resize(
                 bgr,
                 &mut self.small,
@@ -501,6 +503,60 @@ impl Detector {
     }
 }
 
+/// `imgproc::resize` with `INTER_AREA` by the integer factor `f` (3..=16) of
+/// an 8-bit BGR frame whose sides `f` divides: each output pixel the mean
+/// of its `f` x `f` block, as OpenCV computes it (the sum times `1 / f^2`
+/// in single precision, rounded half to even). OpenCV vectorises only the
+/// factor 2; its loop for other factors took 1.3 ms on a 1280 x 960 frame,
+/// this one a fraction of that. `false` (nothing done) for other frames.
+fn area_downscale(src: &Mat, f: i32, dst: &mut Mat) -> Result<bool, DetectError> {
+    let (w, h) = (src.cols(), src.rows());
+    if !(3..=16).contains(&f)
+        || src.typ() != opencv::core::CV_8UC3
+        || !src.is_continuous()
+        || w % f != 0
+        || h % f != 0
+    {
+        return Ok(false);
+    }
+    let (ow, oh) = (w / f, h / f);
+    if dst.cols() != ow || dst.rows() != oh || dst.typ() != opencv::core::CV_8UC3 {
+        *dst = Mat::new_rows_cols_with_default(oh, ow, opencv::core::CV_8UC3, 0.0.into())?;
+    }
+    let (f, ow, w) = (f as usize, ow as usize, w as usize);
+    let data = src.data_bytes()?;
+    let out = dst.data_bytes_mut()?;
+    let scale = 1.0f32 / (f * f) as f32;
+    // Column sums over the block's rows first (contiguous, vectorised),
+    // then the sums over each block's columns.
+    let mut cols = vec![0u16; 3 * w];
+    for (dy, orow) in out.chunks_exact_mut(3 * ow).enumerate() {
+        cols.fill(0);
+        for row in data[dy * f * 3 * w..(dy + 1) * f * 3 * w].chunks_exact(3 * w) {
+            for (c, p) in cols.iter_mut().zip(row) {
+                // At most 16 x 255: no overflow (wrapping, so that the loop
+                // vectorises with overflow checks on).
+                *c = c.wrapping_add(u16::from(*p));
+            }
+        }
+        for (o, block) in orow.chunks_exact_mut(3).zip(cols.chunks_exact(3 * f)) {
+            let mut sum = [0u32; 3];
+            for px in block.chunks_exact(3) {
+                sum[0] += u32::from(px[0]);
+                sum[1] += u32::from(px[1]);
+                sum[2] += u32::from(px[2]);
+            }
+            for (o, s) in o.iter_mut().zip(sum) {
+                // Round half to even, inline: adding 2^23 to a float in
+                // [0, 2^23) rounds it to an integer so (`round_ties_even`
+                // is a libm call on the baseline x86-64 target).
+                *o = ((s as f32 * scale + 8_388_608.0) - 8_388_608.0) as u8;
+            }
+        }
+    }
+    Ok(true)
+}
+
 /// Integer downscale so that the pot radius is about 12-16 px at working
 /// resolution, at most 4, and the working frame stays at least 160 px.
 fn working_scale(pot_radius_px: f64, w: i32, h: i32) -> i32 {
@@ -602,6 +658,35 @@ mod tests {
         assert_eq!(out.empty_pots.len(), 1, "{:?}", out.empty_pots);
         let e = &out.empty_pots[0];
         assert!((e.center_px[0] - 500.0).abs() < 5.0 && (e.center_px[1] - 100.0).abs() < 5.0);
+    }
+
+    #[test]
+    fn area_downscale_matches_opencv() {
+        use opencv::core::{Scalar, CV_8UC3};
+        for (w, h, f) in [(1280, 960, 4), (801, 600, 3), (640, 480, 5), (96, 64, 4)] {
+            let mut img = Mat::new_rows_cols_with_default(h, w, CV_8UC3, Scalar::all(0.0)).unwrap();
+            opencv::core::randu(&mut img, &Scalar::all(0.0), &Scalar::all(256.0)).unwrap();
+            let mut ours = Mat::default();
+            if !area_downscale(&img, f, &mut ours).unwrap() {
+                assert!(w % f != 0, "{w}x{h}/{f} refused");
+                continue;
+            }
+            let mut cv = Mat::default();
+            imgproc::resize(
+                &img,
+                &mut cv,
+                Size::new(w / f, h / f),
+                0.0,
+                0.0,
+                imgproc::INTER_AREA,
+            )
+            .unwrap();
+            assert_eq!(
+                ours.data_bytes().unwrap(),
+                cv.data_bytes().unwrap(),
+                "{w}x{h}/{f}"
+            );
+        }
     }
 
     #[test]
