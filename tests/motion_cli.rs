@@ -242,6 +242,7 @@ fn plan_then_run_sprays_the_first_plants() {
                 flowers: None,
                 confidence: None,
                 views: None,
+                position_sigma_mm: None,
             })
         })
         .take(2)

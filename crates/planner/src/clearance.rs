@@ -424,6 +424,7 @@ mod tests {
             flowers: None,
             confidence: None,
             views: None,
+            position_sigma_mm: None,
         }
     }
 

@@ -10,7 +10,8 @@
 //!   steps_per_turn / cells_per_turn); the dispensed mass is cells x
 //!   grams_per_cell and its difference from the request is reported.
 //! - Where: through a free direction near the rim (the dose point
-//!   `rim_inset_mm` inside the rim on that azimuth), if a free direction
+//!   `rim_inset_mm` plus `position_sigmas` times the map's
+//!   `position_sigma_mm` inside the rim on that azimuth), if a free direction
 //!   leaves room clear of every neighbour; otherwise with the spout lowered
 //!   at the centre. Either way the spout stops `dose_height_mm` above the
 //!   rim and comes straight down and back up.
@@ -109,12 +110,20 @@ pub fn candidates(
         ));
     }
     let x_d = plant.position.x + f.dose_height_mm;
-    let inset = (plant.pot_radius_mm - f.rim_inset_mm).max(0.0);
-    let mut sites: Vec<(f64, Yz, &'static str)> = plant
-        .free_directions_deg
-        .iter()
-        .map(|d| (wrap_deg(*d), c.offset(Yz::azimuth(*d), inset), SITE_GAP))
-        .collect();
+    // Over the soil whatever the map's error: `rim_inset_mm` plus
+    // `position_sigmas` sigmas inside the rim, and no gap site at all when
+    // that leaves less than a third of the radius (the centre then).
+    let sigma = plant.position_sigma_mm.unwrap_or(0.0).max(0.0);
+    let inset = plant.pot_radius_mm - f.rim_inset_mm - f.position_sigmas * sigma;
+    let mut sites: Vec<(f64, Yz, &'static str)> = if inset >= plant.pot_radius_mm / 3.0 {
+        plant
+            .free_directions_deg
+            .iter()
+            .map(|d| (wrap_deg(*d), c.offset(Yz::azimuth(*d), inset), SITE_GAP))
+            .collect()
+    } else {
+        Vec::new()
+    };
     sites.push((0.0, c, SITE_CENTRE));
     let mut out = Vec::new();
     let mut last_err = String::new();
@@ -190,6 +199,7 @@ mod tests {
             flowers: None,
             confidence: None,
             views: None,
+            position_sigma_mm: None,
         };
         let mut f = FertiliseParams {
             rule: DoseRule::CanopyArea,

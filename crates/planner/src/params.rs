@@ -162,6 +162,10 @@ pub struct FertiliseParams {
     pub dose_height_mm: f64,
     /// Distance of the dose point inside the rim when dosing through a gap (mm).
     pub rim_inset_mm: f64,
+    /// The dose point keeps this many times the map's position error
+    /// (`position_sigma_mm`) farther inside the rim, so that a plant placed
+    /// from its canopy alone is not dosed on the bench.
+    pub position_sigmas: f64,
     /// Width a free direction must leave (deg) for the spout to go through it.
     pub gap_halfwidth_deg: f64,
 }
@@ -177,6 +181,7 @@ impl Default for FertiliseParams {
             overrides: BTreeMap::new(),
             dose_height_mm: 20.0,
             rim_inset_mm: 15.0,
+            position_sigmas: 2.0,
             gap_halfwidth_deg: 15.0,
         }
     }
@@ -291,6 +296,12 @@ impl Default for PalletParams {
 pub struct SurveyParams {
     /// Overlap between neighbouring views, as a fraction of the view.
     pub overlap_frac: f64,
+    /// A view's core also keeps this far (mm at the bench) from the image
+    /// border, so that every stem inside some core has its whole canopy in
+    /// that view: the canopy radius of the largest plants, plus a margin.
+    /// A plant seen only cut by the borders is placed from part of its
+    /// canopy, and 20-40 mm off. 0 keeps only `overlap_frac`.
+    pub whole_plant_mm: f64,
     /// Dwell per view to grab a frame (ms).
     pub grab_ms: f64,
 }
@@ -299,6 +310,7 @@ impl Default for SurveyParams {
     fn default() -> Self {
         Self {
             overlap_frac: 0.2,
+            whole_plant_mm: 130.0,
             grab_ms: 100.0,
         }
     }
@@ -426,6 +438,7 @@ impl PlanParams {
         }
         pos("fertilise.dose_height_mm", f.dose_height_mm)?;
         nonneg("fertilise.rim_inset_mm", f.rim_inset_mm)?;
+        nonneg("fertilise.position_sigmas", f.position_sigmas)?;
         nonneg("fertilise.gap_halfwidth_deg", f.gap_halfwidth_deg)?;
         let d = &self.dispenser;
         pos("dispenser.grams_per_cell", d.grams_per_cell)?;
@@ -474,6 +487,7 @@ impl PlanParams {
                 format!("must lie in [0, 0.9), got {}", v.overlap_frac),
             ));
         }
+        nonneg("survey.whole_plant_mm", v.whole_plant_mm)?;
         nonneg("survey.grab_ms", v.grab_ms)?;
         Ok(())
     }

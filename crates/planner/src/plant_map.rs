@@ -29,6 +29,7 @@ pub fn from_scenario(s: &Scenario, index: usize, margin_mm: f64) -> PlantMap {
                 flowers: Some(pl.flowers),
                 confidence: Some(1.0),
                 views: None,
+                position_sigma_mm: None,
             }),
             None => empty.push(p.rim_centre),
         }

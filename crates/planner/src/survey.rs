@@ -7,7 +7,9 @@
 //! project inside the image, through the real projection of that pose
 //! (distortion included). A view counts only its core: the image shrunk by
 //! `overlap_frac / 2` on every side, so neighbouring views overlap by at
-//! least `overlap_frac`.
+//! least `overlap_frac`, and by at least `whole_plant_mm` (the canopy
+//! radius of a large plant) from the border, so that every stem lies in
+//! a view that holds its whole canopy.
 //!
 //! Poses start on a lattice whose pitch is the core's smaller side at the
 //! bench (from the mm per pixel there); sample points of the pallet (every
@@ -47,6 +49,38 @@ pub struct SurveyPlan {
     pub time_s: f64,
 }
 
+/// The core's margins (u, v) px: `overlap_frac / 2` of the image, and at
+/// least `whole_plant_mm` at the bench under a central pose while the core
+/// keeps a fifth of the image.
+fn core_margins_px(
+    camera: &CameraModel,
+    robot: &RobotModel,
+    sp: &SurveyParams,
+    pallet: &PalletParams,
+    (w, h): (f64, f64),
+) -> (f64, f64) {
+    let m = sp.overlap_frac / 2.0;
+    let mmpx = camera
+        .survey_commands(robot, pallet.centre_y, pallet.centre_z)
+        .ok()
+        .and_then(|u| {
+            robot
+                .fk(u, &serra_motion::robot::ToolOffset::default())
+                .ok()
+        })
+        .map(|pose| {
+            camera
+                .view_for_joints(robot, &pose.joints)
+                .mm_per_px(pallet.bench_x)
+        })
+        .filter(|v| v.is_finite() && *v > 0.0);
+    let plant = mmpx.map_or(0.0, |s| sp.whole_plant_mm / s);
+    (
+        (m * w).max(plant.min(0.4 * w)),
+        (m * h).max(plant.min(0.4 * h)),
+    )
+}
+
 /// Plan the survey of the pallet.
 pub fn plan_survey(
     robot: &RobotModel,
@@ -59,12 +93,10 @@ pub fn plan_survey(
         camera.intrinsics.width as f64,
         camera.intrinsics.height as f64,
     );
-    let m = sp.overlap_frac / 2.0;
+    let (mu, mv) = core_margins_px(camera, robot, sp, pallet, (w, h));
     let in_core = |view: &CameraView, p: Yz| -> bool {
         match view.project(&Position::new(pallet.bench_x, p.y, p.z)) {
-            Some(px) => {
-                px[0] >= m * w && px[0] <= (1.0 - m) * w && px[1] >= m * h && px[1] <= (1.0 - m) * h
-            }
+            Some(px) => px[0] >= mu && px[0] <= w - mu && px[1] >= mv && px[1] <= h - mv,
             None => false,
         }
     };
@@ -92,7 +124,7 @@ pub fn plan_survey(
         .map(|(_, v)| v.mm_per_px(pallet.bench_x))
         .filter(|v| v.is_finite() && *v > 0.0)
         .unwrap_or(0.7);
-    let step = mmpx * (1.0 - sp.overlap_frac) * w.min(h);
+    let step = mmpx * (w - 2.0 * mu).min(h - 2.0 * mv);
     let ny = ((pallet.length_y_mm / step).ceil() as usize).max(1);
     let nz = ((pallet.width_z_mm / step).ceil() as usize).max(1);
     let mut rows: Vec<Vec<(SurveyPose, CameraView)>> = Vec::new();

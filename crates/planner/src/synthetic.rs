@@ -60,6 +60,7 @@ pub fn pallet(n: usize, seed: u64) -> (PlantMap, PalletParams, RobotModel) {
             flowers: None,
             confidence: None,
             views: None,
+            position_sigma_mm: None,
         });
     }
     set_free_directions(&mut plants, 10.0);

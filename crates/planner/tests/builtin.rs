@@ -120,6 +120,7 @@ fn random_map(spec: Vec<(f64, f64, f64, f64, f64, bool)>) -> PlantMap {
                 flowers: None,
                 confidence: None,
                 views: None,
+                position_sigma_mm: None,
             }
         })
         .collect();
@@ -149,6 +150,39 @@ proptest! {
         params.order.max_kicks = 200;
         let p = run(&map, task, &params);
         check(&map, &p, task);
+    }
+
+    /// A dose lands over the soil wherever, within two of the map's own
+    /// sigmas, the pot really is: through a gap no farther from the mapped
+    /// stem than the rim less `rim_inset_mm` and two sigmas, else at the
+    /// stem itself.
+    #[test]
+    fn doses_keep_inside_the_rim_by_the_maps_error(
+        spec in prop::collection::vec((-30.0f64..30.0, -30.0f64..30.0, 70.0f64..130.0, 5.0f64..150.0, 50.0f64..75.0, any::<bool>()), 1..10),
+        sigmas in prop::collection::vec(0.0f64..40.0, 10),
+    ) {
+        let mut map = random_map(spec);
+        for (p, s) in map.plants.iter_mut().zip(&sigmas) {
+            p.position_sigma_mm = Some(*s);
+        }
+        let mut params = PlanParams::default();
+        params.order.max_kicks = 100;
+        let plan = run(&map, Task::Fertilise, &params);
+        check(&map, &plan, Task::Fertilise);
+        let f = &params.fertilise;
+        for v in &plan.visits {
+            let pl = map.plants.iter().find(|p| p.id == v.plant_id).unwrap();
+            let sigma = pl.position_sigma_mm.unwrap();
+            for w in v.waypoints.iter().filter(|w| w.action == Action::Dose) {
+                let d = (w.position.y - pl.position.y).hypot(w.position.z - pl.position.z);
+                let room = pl.pot_radius_mm - f.rim_inset_mm - f.position_sigmas * sigma;
+                prop_assert!(
+                    d < 1e-6 || (d <= room + 1e-6 && room >= pl.pot_radius_mm / 3.0 - 1e-6),
+                    "{}: dose {d:.1} mm from the stem, room {room:.1} mm (sigma {sigma:.1})",
+                    v.plant_id
+                );
+            }
+        }
     }
 }
 

@@ -42,6 +42,14 @@ pub struct MergeParams {
     /// How far real rims stray from `rim_x` (1 sigma, mm): the prior that
     /// a triangulated height is weighed against.
     pub rim_sigma_mm: f64,
+    /// Pot-centre error of a view that fitted the rim (1 sigma, mm): the
+    /// fixtures' rim-fitted centres are 1.6 px off at the median (about
+    /// 1.6 mm), but a quarter of the fits are off by over a tenth of the
+    /// radius.
+    pub rim_fit_sigma_mm: f64,
+    /// Pot-centre error of a view that placed the stem from the canopy
+    /// alone (1 sigma, mm): about 15 mm off at the median on the fixtures.
+    pub canopy_fit_sigma_mm: f64,
     /// The detector's pot-centre error in the rim plane (1 sigma, mm): with
     /// the views' baseline it sets how much a triangulated height is worth.
     pub centre_sigma_mm: f64,
@@ -58,6 +66,8 @@ impl Default for MergeParams {
             gate_factor: 1.0,
             rim_band_mm: 60.0,
             rim_sigma_mm: 10.0,
+            rim_fit_sigma_mm: 4.0,
+            canopy_fit_sigma_mm: 12.0,
             centre_sigma_mm: 8.0,
             id_prefix: "P".into(),
         }
@@ -83,6 +93,8 @@ struct Obs {
     ray_o: Vector3<f64>,
     ray_d: Vector3<f64>,
     weight: f64,
+    /// Expected pot-centre error (1 sigma, mm).
+    sigma_mm: f64,
     centrality: f64,
     clipped: bool,
 }
@@ -127,7 +139,12 @@ pub fn merge(views: &[View], p: &MergeParams) -> PlantMap {
                 at_rim,
                 ray_o: ray.origin,
                 ray_d: ray.dir,
-                weight: det.confidence.max(0.05) * (0.2 + centrality),
+                // A canopy cut by the border places its stem from part of
+                // the canopy: such a view counts little beside a whole one.
+                weight: det.confidence.max(0.05)
+                    * (0.2 + centrality)
+                    * if det.clipped { CLIPPED_WEIGHT } else { 1.0 },
+                sigma_mm: sigma_of(det, p),
                 centrality,
                 clipped: det.clipped,
             });
@@ -161,6 +178,47 @@ pub fn merge(views: &[View], p: &MergeParams) -> PlantMap {
     }
     let empty_pots = merge_empty(views, p, &plants);
     PlantMap { plants, empty_pots }
+}
+
+/// The expected error of a fused position across the rim plane (1 sigma,
+/// mm): the best single view's, since views that saw only the canopy share
+/// its lean and their errors do not average out; and at least the scatter
+/// (RMS, unweighted) of the views' own points about it, so that one view's
+/// rim fit that the others contradict is not trusted to its nominal error.
+fn position_sigma(members: &[&Obs], pos: &Vector3<f64>) -> f64 {
+    let best = members
+        .iter()
+        .map(|o| o.sigma_mm)
+        .fold(f64::INFINITY, f64::min);
+    let n = members.len().max(1) as f64;
+    let scatter = (members
+        .iter()
+        .map(|o| {
+            let d = o.at_rim - pos;
+            d.y * d.y + d.z * d.z
+        })
+        .sum::<f64>()
+        / n)
+        .sqrt();
+    if best.is_finite() {
+        best.max(scatter)
+    } else {
+        scatter
+    }
+}
+
+/// The weight of a view whose canopy is cut by the image border, beside
+/// one that holds the whole canopy.
+const CLIPPED_WEIGHT: f64 = 0.05;
+
+/// The expected pot-centre error of one detection (1 sigma, mm).
+fn sigma_of(det: &crate::detect::PlantDetection, p: &MergeParams) -> f64 {
+    if det.pot_radius_px.is_some() {
+        p.rim_fit_sigma_mm
+    } else {
+        p.canopy_fit_sigma_mm
+    }
+    .max(0.1)
 }
 
 /// Rims closer than this fraction of the sum of their radii cannot both be
@@ -240,14 +298,21 @@ fn summarise(views: &[View], members: &[&Obs], p: &MergeParams) -> MappedPlant {
         .iter()
         .fold(Vector3::zeros(), |acc, o| acc + o.at_rim * o.weight)
         / wsum;
-    if members.len() >= 2 {
-        let rays: Vec<_> = members
+    // Only views that fitted the rim saw a point at rim height: a stem
+    // placed from the canopy carries a parallax that differs from view to
+    // view, and rays through it meet at no real height.
+    let rim_views: Vec<&&Obs> = members
+        .iter()
+        .filter(|o| o.sigma_mm <= p.rim_fit_sigma_mm)
+        .collect();
+    if rim_views.len() >= 2 {
+        let rays: Vec<_> = rim_views
             .iter()
             .map(|o| (o.ray_o, o.ray_d, o.weight))
             .collect();
-        let spread = members
+        let spread = rim_views
             .iter()
-            .map(|o| (o.ray_o - members[0].ray_o).norm())
+            .map(|o| (o.ray_o - rim_views[0].ray_o).norm())
             .fold(0.0, f64::max);
         if spread > 20.0 {
             if let Some(x) = nearest_to_rays(&rays) {
@@ -256,7 +321,7 @@ fn summarise(views: &[View], members: &[&Obs], p: &MergeParams) -> MappedPlant {
                     // centres over the baseline (sigma_xy Z / b): weigh it
                     // against the rim plane, then take every ray at the
                     // fused height.
-                    let depth = (members[0].ray_o - x).norm();
+                    let depth = (rim_views[0].ray_o - x).norm();
                     let s_tri = p.centre_sigma_mm * depth / spread;
                     let (wt, wp) = (s_tri.powi(-2), p.rim_sigma_mm.max(1e-3).powi(-2));
                     let h = (wt * x.x + wp * p.rim_x) / (wt + wp);
@@ -340,6 +405,7 @@ fn summarise(views: &[View], members: &[&Obs], p: &MergeParams) -> MappedPlant {
         flowers: Some(bd.flowers),
         confidence: Some(conf.clamp(0.0, 1.0)),
         views: Some(views_seen.len() as u32),
+        position_sigma_mm: Some(position_sigma(members, &pos)),
     }
 }
 
@@ -547,6 +613,51 @@ mod tests {
                 "height {} vs {} (rim plane -510)",
                 m.position.x,
                 t.x
+            );
+        }
+    }
+
+    #[test]
+    fn canopy_only_views_keep_the_rim_plane_and_their_scatter_is_the_error() {
+        // Two plants at rim height -470 seen from two views whose stems
+        // came from the canopy (no rim fitted), each view's stem 20 px off
+        // in its own direction: rays through them meet at no real height.
+        let truth: Vec<Position> = (0..2)
+            .map(|c| Position::new(-470.0, 0.0, 1000.0 + c as f64 * 120.0))
+            .collect();
+        let mut views = views_of(&truth, &[(0.0, 1000.0), (0.0, 1120.0)], |_, k| {
+            [if k == 0 { 20.0 } else { -20.0 }, 0.0]
+        });
+        for v in &mut views {
+            for d in &mut v.detections.plants {
+                d.pot_radius_px = None;
+            }
+        }
+        let p = MergeParams::default();
+        let map = merge(&views, &p);
+        let twice: Vec<_> = map
+            .plants
+            .iter()
+            .filter(|m| m.views.unwrap_or(0) >= 2)
+            .collect();
+        assert!(!twice.is_empty(), "{map:?}");
+        for m in twice {
+            assert!(
+                (m.position.x - p.rim_x).abs() < 1e-6,
+                "canopy-only views moved the rim to {}",
+                m.position.x
+            );
+            let s = m.position_sigma_mm.unwrap();
+            assert!(s >= p.canopy_fit_sigma_mm, "sigma {s}");
+        }
+        // The same views with rims fitted and agreeing: the small error.
+        let exact = views_of(&truth, &[(0.0, 1000.0), (0.0, 1120.0)], |_, _| [0.0, 0.0]);
+        let map = merge(&exact, &p);
+        for m in &map.plants {
+            let s = m.position_sigma_mm.unwrap();
+            assert!(
+                s <= p.rim_fit_sigma_mm + 1.0,
+                "sigma {s} for agreeing rim fits"
             );
         }
     }

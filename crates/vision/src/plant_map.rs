@@ -15,7 +15,7 @@
 //!   (across the belt), 90 deg is +y (along the belt); each in [0, 360).
 //!
 //! Optional fields (`pallet`, `canopy_center`, `flowers`, `confidence`,
-//! `views`) may be absent in maps made elsewhere.
+//! `views`, `position_sigma_mm`) may be absent in maps made elsewhere.
 
 use std::collections::HashSet;
 use std::path::Path;
@@ -87,6 +87,11 @@ pub struct MappedPlant {
     /// Number of views the plant was seen in.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub views: Option<u32>,
+    /// The position's expected error across the rim plane (1 sigma, mm):
+    /// small where a view fitted the pot rim, larger where only the canopy
+    /// placed the stem. Work points near the rim keep this far inside it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub position_sigma_mm: Option<f64>,
 }
 
 /// A plant map: the planner's input.
@@ -174,6 +179,14 @@ impl PlantMap {
             if let Some(c) = p.confidence {
                 if !(0.0..=1.0).contains(&c) {
                     return Err(bad("confidence", format!("{c} is outside [0, 1]")));
+                }
+            }
+            if let Some(e) = p.position_sigma_mm {
+                if !(e.is_finite() && e >= 0.0) {
+                    return Err(bad(
+                        "position_sigma_mm",
+                        format!("{e} is not a length in mm (>= 0)"),
+                    ));
                 }
             }
             if let Some(c) = &p.canopy_center {
