@@ -180,7 +180,12 @@ fn main() {
     // `cargo test --benches` runs this with `--bench` absent: nothing to time.
     let timing = std::env::args().any(|a| a == "--bench");
     if timing {
-        stage_table(&frames, 3);
+        // SERRA_BENCH_PASSES: passes over the frames for the table (3).
+        let passes = std::env::var("SERRA_BENCH_PASSES")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(3);
+        stage_table(&frames, passes);
     }
     let mut c = Criterion::default().configure_from_args();
     bench(&mut c, &frames);

@@ -51,10 +51,20 @@ pub struct RimEdges {
     pub frame_size: [f64; 2],
     w: usize,
     h: usize,
-    edges: Vec<u8>,
-    gx: Vec<i16>,
-    gy: Vec<i16>,
+    /// The edge pixels with a gradient (norm at least 1), row by row, left
+    /// to right: column and unit gradient. Found once per frame: the rim
+    /// fits' windows overlap, and most of their pixels are not edges.
+    pts: Vec<EdgePoint>,
+    /// Where each row's points start in `pts` (`h + 1` entries).
+    row_start: Vec<usize>,
     buf: [Mat; 6],
+}
+
+/// An edge pixel of [`RimEdges`]: its column and unit gradient.
+#[derive(Debug, Clone, Copy)]
+struct EdgePoint {
+    x: usize,
+    g: [f64; 2],
 }
 
 impl RimEdges {
@@ -113,12 +123,32 @@ impl RimEdges {
         self.frame_size = [f64::from(bgr.cols()), f64::from(bgr.rows())];
         self.w = blur.cols().max(0) as usize;
         self.h = blur.rows().max(0) as usize;
-        self.edges.clear();
-        self.edges.extend_from_slice(edges.data_bytes()?);
-        self.gx.clear();
-        self.gx.extend_from_slice(gx.data_typed::<i16>()?);
-        self.gy.clear();
-        self.gy.extend_from_slice(gy.data_typed::<i16>()?);
+        let (e, gx, gy) = (
+            edges.data_bytes()?,
+            gx.data_typed::<i16>()?,
+            gy.data_typed::<i16>()?,
+        );
+        self.pts.clear();
+        self.row_start.clear();
+        for y in 0..self.h {
+            self.row_start.push(self.pts.len());
+            let row = y * self.w;
+            for (x, _) in e[row..row + self.w]
+                .iter()
+                .enumerate()
+                .filter(|(_, e)| **e != 0)
+            {
+                let (g0, g1) = (f64::from(gx[row + x]), f64::from(gy[row + x]));
+                let gn = g0.hypot(g1);
+                if gn >= 1.0 {
+                    self.pts.push(EdgePoint {
+                        x,
+                        g: [g0 / gn, g1 / gn],
+                    });
+                }
+            }
+        }
+        self.row_start.push(self.pts.len());
         Ok(())
     }
 
@@ -183,20 +213,11 @@ fn fit_rim(
     let (ex, ey) = (im.scale / sx, im.scale / sy);
     // Edge pixels off the canopy, with their unit gradient.
     let mut edge_pts: Vec<(f64, f64, f64, f64)> = Vec::new();
-    // Nested loops, not a flat-mapped iterator of (x, y) pairs: that was
-    // most of the rim fit's time (edge pixels are few).
     for ly in y0 as usize..=y1 as usize {
-        for lx in x0 as usize..=x1 as usize {
-            let i = ly * im.w + lx;
-            if im.edges[i] == 0 {
-                continue;
-            }
-            let (u, vv) = (lx as f64, ly as f64);
-            let (g0, g1) = (f64::from(im.gx[i]), f64::from(im.gy[i]));
-            let gn = g0.hypot(g1);
-            if gn < 1.0 {
-                continue;
-            }
+        let row = &im.pts[im.row_start[ly]..im.row_start[ly + 1]];
+        let from = row.partition_point(|p| p.x < x0 as usize);
+        for p in row[from..].iter().take_while(|p| p.x <= x1 as usize) {
+            let (u, vv) = (p.x as f64, ly as f64);
             if let Some((c, cw, ch)) = canopy {
                 let cx = (((u + 0.5) * ex) as usize).min(cw - 1);
                 let cy = (((vv + 0.5) * ey) as usize).min(ch - 1);
@@ -210,7 +231,7 @@ fn fit_rim(
                     continue;
                 }
             }
-            edge_pts.push((u, vv, g0 / gn, g1 / gn));
+            edge_pts.push((u, vv, p.g[0], p.g[1]));
         }
     }
     // A first circle by gradient voting near the guess, so that a guess a
