@@ -377,17 +377,37 @@ fn vote(pts: &[(f64, f64, f64, f64)], guess: [f64; 2], r: f64) -> Option<([f64; 
             t
         }
     };
-    let ws: Vec<f32> = (r_lo.max(1)..=r_hi)
+    let rho0 = r_lo.max(1);
+    let ws: Vec<f32> = (rho0..=r_hi)
         .map(|rho| (1.0 / f64::from(rho)) as f32)
         .collect();
+    // The radii at which a ray `c0 + a rho` (one coordinate) is inside
+    // `[0, lim)`, widened by 2 (the test below decides; this only skips
+    // radii far from landing); `None` when never.
+    let inside = |c0: f64, a: f64| -> Option<(f64, f64)> {
+        if a == 0.0 {
+            (0.0..lim).contains(&c0).then_some((f64::MIN, f64::MAX))
+        } else if a.abs() < 1e-6 {
+            Some((f64::MIN, f64::MAX))
+        } else {
+            let (t0, t1) = (-c0 / a, (lim - c0) / a);
+            Some((t0.min(t1) - 2.0, t0.max(t1) + 2.0))
+        }
+    };
     for &(u, v, g0, g1) in pts {
         for sgn in [-1.0, 1.0] {
+            let (Some(ix), Some(iy)) = (inside(u - ox, sgn * g0), inside(v - oy, sgn * g1)) else {
+                continue;
+            };
+            let lo = ix.0.max(iy.0).max(f64::from(rho0)).ceil() as i32;
+            let hi = ix.1.min(iy.1).min(f64::from(r_hi)).floor() as i32;
             // Along the ray the centre moves monotonically: once in the
             // accumulator and out again, it stays out. (No cell gets votes
             // from both senses of one point, so the sums add in the same
             // order as one sense after the other at each radius would.)
             let mut was_in = false;
-            for (rho, &w) in (r_lo.max(1)..=r_hi).zip(&ws) {
+            for rho in lo..=hi {
+                let w = ws[(rho - rho0) as usize];
                 let rho = f64::from(rho);
                 let (cx, cy) = (u + sgn * rho * g0 - ox, v + sgn * rho * g1 - oy);
                 if (0.0..lim).contains(&cx) && (0.0..lim).contains(&cy) {
