@@ -387,12 +387,13 @@ impl Detector {
         let sy = f64::from(h) / f64::from(self.small.rows());
         let s = 0.5 * (sx + sy);
         let t_resize = t0.elapsed();
-        let masks = masks::compute(&self.small, &self.params)?;
+        let mut masks = masks::compute(&self.small, &self.params)?;
         let t_masks = t0.elapsed();
         let r_work = match self.params.pot_radius_px {
             Some(r) => r / s,
             None => masks::estimate_pot_radius(&masks)?.unwrap_or(r_guess / s),
         };
+        masks.set_pot_radius(r_work)?;
         let seg = segment::split(&masks, r_work, &self.params)?;
         let t_split = t0.elapsed();
         self.edges.update(bgr, r_work * s)?;

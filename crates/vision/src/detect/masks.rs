@@ -28,6 +28,12 @@ pub struct Masks {
     pub flower: Mat,
     /// Leaves and flowers, closed: the canopy.
     pub canopy: Mat,
+    /// The canopy's interior: the canopy eroded by about a sixth of the
+    /// pot radius once that is known ([`Masks::set_pot_radius`]), the canopy
+    /// itself before. Rim edges are looked for outside it: the canopy's
+    /// boundary is kept, since a green pot's rim is as green as the leaves
+    /// and its outer edge is the canopy's boundary there.
+    pub canopy_interior: Mat,
     /// CIELAB lightness L* (8-bit) of the frame: a plant's crown stands
     /// higher and is less shaded than the leaves at its rim.
     pub lightness: Mat,
@@ -208,10 +214,31 @@ pub fn compute(small: &Mat, p: &DetectParams) -> Result<Masks, DetectError> {
     Ok(Masks {
         leaf,
         flower,
+        canopy_interior: canopy.clone(),
         canopy,
         lightness,
     })
 }
+
+impl Masks {
+    /// Set the canopy's interior from the pot radius `r` (working px).
+    pub fn set_pot_radius(&mut self, r: f64) -> Result<(), DetectError> {
+        let e = (INTERIOR_FRACTION * r).round() as i32;
+        self.canopy_interior = if e >= 1 {
+            morph(&self.canopy, imgproc::MORPH_ERODE, e)?
+        } else {
+            self.canopy.clone()
+        };
+        Ok(())
+    }
+}
+
+/// The depth of the canopy's boundary band, in pot radii (see
+/// [`Masks::canopy_interior`]): on the fixtures 0.17 brought the median
+/// pot-centre error from 13.2 to 10.6 mm, on fresh renders of seed 77 from
+/// 9.8 to 6.0 mm, recall unchanged (0.13 and 0.25 did less; 0.2 lost two
+/// plants of seed 77).
+const INTERIOR_FRACTION: f64 = 0.17;
 
 /// Pink, magenta, red and white pixels (before the nearness test).
 pub fn flower_colours(small: &Mat) -> Result<Mat, DetectError> {

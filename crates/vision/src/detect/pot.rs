@@ -3,7 +3,8 @@
 //!
 //! The frame's edges (Canny and Sobel) are computed once, reduced so that a
 //! rim is about [`RIM_RADIUS_PX`] in radius ([`RimEdges`]). Around a first
-//! guess of the centre, the edge pixels off the canopy vote for a first
+//! guess of the centre, the edge pixels off the canopy's interior (see
+//! [`Masks::canopy_interior`]) vote for a first
 //! circle; those within a band around it whose gradient points along the
 //! radius (a rim edge, not a leaf margin) are fitted by an algebraic
 //! least-squares fit re-weighted with Tukey's biweight, once per gradient
@@ -203,9 +204,9 @@ fn fit_rim(
     }
     let canopy = match m {
         Some(m) => Some((
-            m.canopy.data_bytes()?,
-            m.canopy.cols() as usize,
-            m.canopy.rows() as usize,
+            m.canopy_interior.data_bytes()?,
+            m.canopy_interior.cols() as usize,
+            m.canopy_interior.rows() as usize,
         )),
         None => None,
     };
