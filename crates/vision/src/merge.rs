@@ -166,6 +166,18 @@ pub fn merge(views: &[View], p: &MergeParams) -> PlantMap {
         plants.remove(j);
         plants[i] = summary(&clusters[i]);
     }
+    // A plant that one view saw, where another view held the same spot
+    // well inside its frame and saw no plant near it, is that one view's
+    // mistake (a seed between four canopies, a shadow).
+    let keep: Vec<bool> = clusters
+        .iter()
+        .map(|c| confirmed(views, &obs, c, p))
+        .collect();
+    let mut k = 0;
+    plants.retain(|_| {
+        k += 1;
+        keep[k - 1]
+    });
     // Reading order: along the belt (y), then across it (z).
     plants.sort_by(|a: &MappedPlant, b| {
         let row = |m: &MappedPlant| (m.position.y / (2.0 * p.pot_radius_mm)).round();
@@ -220,6 +232,50 @@ fn sigma_of(det: &crate::detect::PlantDetection, p: &MergeParams) -> f64 {
     }
     .max(0.1)
 }
+
+/// Whether a cluster of observations is a plant: seen in two views or
+/// more, or in a spot no other view holds at least a pot radius inside its
+/// frame, or where such a view saw some plant within
+/// [`CONFIRM_GATES`] gates (the same plant, placed apart).
+fn confirmed(views: &[View], obs: &[Obs], members: &[usize], p: &MergeParams) -> bool {
+    let Some(first) = members.first().map(|&i| &obs[i]) else {
+        return false;
+    };
+    if members.iter().any(|&i| obs[i].view != first.view) {
+        return true;
+    }
+    let at = Position::from_vector(first.at_rim);
+    let reach = CONFIRM_GATES * p.gate_factor * p.pot_radius_mm;
+    let mut covered = false;
+    for (vi, v) in views.iter().enumerate() {
+        if vi == first.view {
+            continue;
+        }
+        let Some(px) = v.camera.project(&at) else {
+            continue;
+        };
+        let margin = p.pot_radius_mm / local_scale(&v.camera, px, at.x).unwrap_or(0.6);
+        let (w, h) = (
+            f64::from(v.detections.width),
+            f64::from(v.detections.height),
+        );
+        if px[0] < margin || px[1] < margin || px[0] > w - margin || px[1] > h - margin {
+            continue;
+        }
+        covered = true;
+        if obs
+            .iter()
+            .any(|o| o.view == vi && (o.at_rim - first.at_rim).norm() < reach)
+        {
+            return true;
+        }
+    }
+    !covered
+}
+
+/// How near (in gates) another view's plant must be to confirm a plant
+/// seen in one view only.
+const CONFIRM_GATES: f64 = 1.25;
 
 /// Rims closer than this fraction of the sum of their radii cannot both be
 /// real pots (neighbours may touch, not interpenetrate).
@@ -660,6 +716,30 @@ mod tests {
                 "sigma {s} for agreeing rim fits"
             );
         }
+    }
+
+    #[test]
+    fn a_plant_one_view_saw_where_another_saw_nothing_is_dropped() {
+        // Two plants in both views; view 0 also "sees" a plant between
+        // them, 150 mm off the row, where view 1 sees nothing.
+        let truth = vec![
+            Position::new(-510.0, 0.0, 1000.0),
+            Position::new(-510.0, 0.0, 1180.0),
+        ];
+        let mut views = views_of(&truth, &[(0.0, 1040.0), (0.0, 1140.0)], |_, _| [0.0, 0.0]);
+        let ghost = Position::new(-510.0, 150.0, 1090.0);
+        let extra = detection(&views[0].camera, &ghost, 110.0).unwrap();
+        assert!(detection(&views[1].camera, &ghost, 110.0).is_some());
+        views[0].detections.plants.push(extra);
+        let map = merge(&views, &MergeParams::default());
+        assert_eq!(map.plants.len(), 2, "{map:?}");
+        // Seen by one view only, and no other view holds that spot: kept.
+        let lone = views_of(
+            &[Position::new(-510.0, 0.0, 1000.0)],
+            &[(0.0, 1000.0)],
+            |_, _| [0.0, 0.0],
+        );
+        assert_eq!(merge(&lone, &MergeParams::default()).plants.len(), 1);
     }
 
     #[test]
