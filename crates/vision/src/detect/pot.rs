@@ -246,6 +246,9 @@ fn fit_rim(
     let mut inward: Vec<(f64, f64)> = Vec::new();
     for &(u, vv, g0, g1) in &edge_pts {
         let (dx, dy) = (u - seed[0], vv - seed[1]);
+        if surely_outside(dx * dx + dy * dy, 0.8 * seed_r, 1.2 * seed_r) {
+            continue;
+        }
         let d = dx.hypot(dy);
         if d < 0.8 * seed_r || d > 1.2 * seed_r {
             continue;
@@ -447,6 +450,11 @@ fn vote(pts: &[(f64, f64, f64, f64)], guess: [f64; 2], r: f64) -> Option<([f64; 
     let mut hist = vec![0.0f64; bins];
     for &(u, v, g0, g1) in pts {
         let (dx, dy) = (u - c[0], v - c[1]);
+        // Only distances that round into the histogram count.
+        let (lo, hi) = (f64::from(r_lo) - 0.5, f64::from(r_hi) + 0.5);
+        if surely_outside(dx * dx + dy * dy, lo, hi) {
+            continue;
+        }
         let d = dx.hypot(dy);
         if d <= 0.0 || (g0 * dx + g1 * dy).abs() < 0.85 * d {
             continue;
@@ -474,6 +482,15 @@ fn vote(pts: &[(f64, f64, f64, f64)], guess: [f64; 2], r: f64) -> Option<([f64; 
         return None;
     }
     Some((c, f64::from(r_lo) + bi as f64))
+}
+
+/// Whether a point at squared distance `q` is surely closer than `lo` or
+/// farther than `hi` (`lo` <= 0: never closer), with a margin far above
+/// the rounding of `q` and of `hypot`: where a test of `hypot` against such
+/// bounds is certain, the seed band and the radius histogram skip `hypot`
+/// (a libm call). False for NaN.
+fn surely_outside(q: f64, lo: f64, hi: f64) -> bool {
+    (lo > 0.0 && q < lo * lo * (1.0 - 1e-9)) || q > hi * hi * (1.0 + 1e-9)
 }
 
 /// Weighted algebraic (Kasa) circle fit: `x^2 + y^2 + D x + E y + F = 0`.
