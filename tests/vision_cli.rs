@@ -373,3 +373,31 @@ fn calibrate_recovers_intrinsics_from_chessboard_views() {
         "{err}"
     );
 }
+
+#[test]
+fn bench_times_detector_and_baseline_per_frame_and_over_the_folder() {
+    let img = root().join("fixtures/images/img_0000.jpg");
+    if !img.is_file() {
+        eprintln!("skipping: {} is absent", img.display());
+        return;
+    }
+    let cam = root().join("fixtures/camera.toml");
+    let out = serra(&[
+        "vision",
+        "bench",
+        img.to_str().unwrap(),
+        "--reps",
+        "1",
+        "--camera",
+        cam.to_str().unwrap(),
+    ]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for want in ["per frame (median)", "over the folder", "farmbot baseline"] {
+        assert!(text.contains(want), "no {want:?} in:\n{text}");
+    }
+}

@@ -141,6 +141,42 @@ impl Geometry {
     }
 }
 
+/// The detector parameters of an image of `size` (width, height px) and
+/// its base mapper: the
+/// pot radius from the camera when none is given, the beam's image and the
+/// parallax from the camera and the image's pose (sidecar or `geo.pose`).
+pub fn image_params(
+    path: &Path,
+    size: (u32, u32),
+    params: &DetectParams,
+    geo: &Geometry,
+) -> Result<(DetectParams, Option<BaseMapper>), String> {
+    let pose = match super::vision::sidecar_pose(path) {
+        Ok(Some(p)) => Some(p),
+        Ok(None) => geo.pose,
+        Err(e) => return Err(format!("{e:#}")),
+    };
+    let mapper = match (&geo.camera, pose) {
+        (Some(c), Some(u)) => match BaseMapper::new(c, &geo.robot, u, size, geo.rim_x) {
+            Ok(m) => Some(m),
+            Err(e) => return Err(format!("{}: {e:#}", path.display())),
+        },
+        _ => None,
+    };
+    let mut p = params.clone();
+    if p.pot_radius_px.is_none() {
+        if let Some(m) = &mapper {
+            p.pot_radius_px = m.pixels_for_mm(0.5 * geo.pot_diameter_mm);
+        }
+    }
+    if let Some(m) = &mapper {
+        // The beam from below the bench to well above the canopies.
+        p.laser_beam_px = m.beam_segment(geo.rim_x - 150.0, geo.rim_x + 300.0);
+        m.apply_parallax(&mut p);
+    }
+    Ok((p, mapper))
+}
+
 fn one_image(
     path: &Path,
     params: &DetectParams,
@@ -156,30 +192,10 @@ fn one_image(
         Ok(m) => m,
         Err(e) => return fail(e.to_string()),
     };
-    let pose = match super::vision::sidecar_pose(path) {
-        Ok(Some(p)) => Some(p),
-        Ok(None) => geo.pose,
-        Err(e) => return fail(format!("{e:#}")),
+    let (p, mapper) = match image_params(path, detect::frame_size(&img), params, geo) {
+        Ok(v) => v,
+        Err(e) => return fail(e),
     };
-    let size = detect::frame_size(&img);
-    let mapper = match (&geo.camera, pose) {
-        (Some(c), Some(u)) => match BaseMapper::new(c, &geo.robot, u, size, geo.rim_x) {
-            Ok(m) => Some(m),
-            Err(e) => return fail(format!("{}: {e:#}", path.display())),
-        },
-        _ => None,
-    };
-    let mut p = params.clone();
-    if p.pot_radius_px.is_none() {
-        if let Some(m) = &mapper {
-            p.pot_radius_px = m.pixels_for_mm(0.5 * geo.pot_diameter_mm);
-        }
-    }
-    if let Some(m) = &mapper {
-        // The beam from below the bench to well above the canopies.
-        p.laser_beam_px = m.beam_segment(geo.rim_x - 150.0, geo.rim_x + 300.0);
-        m.apply_parallax(&mut p);
-    }
     let same = det.as_ref().map(|d| {
         d.params().pot_radius_px == p.pot_radius_px
             && d.params().laser_beam_px == p.laser_beam_px

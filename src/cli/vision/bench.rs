@@ -1,15 +1,23 @@
 //! `serra vision bench`: the detector against a FarmBot-style baseline
-//! (median blur 15, HSV in-range, closing, contours) on the same images,
-//! one OpenCV thread each, frames decoded beforehand.
+//! (median blur 15, HSV in-range, closing, contours) on the same images.
+//!
+//! Two measures: per frame (frames decoded beforehand, one thread, one
+//! OpenCV thread, medians over the repetitions), and over the folder as
+//! `serra detect` runs it (decoding included, `--threads` workers over the
+//! images, one OpenCV thread each), the baseline run over the same images
+//! by the same workers. With `--camera`, each image's detector is set up as
+//! `serra detect --camera` sets it (pot radius, the laser beam's image,
+//! parallax from the image's pose).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
-use serra_vision::detect::{self, baseline, Detector};
+use serra_vision::detect::{self, baseline, DetectParams, Detector};
 
-use super::{expand_images, progress};
-use crate::cli::detect::params_from;
+use super::{expand_images, progress, DEFAULT_RIM_X};
+use crate::cli::detect::{detect_all, image_params, params_from, Geometry};
 use crate::cli::input_error;
 
 /// Arguments of `serra vision bench`.
@@ -27,6 +35,15 @@ pub struct BenchArgs {
     /// Pot rim diameter (mm).
     #[arg(long)]
     pub pot_diameter_mm: Option<f64>,
+    /// Camera calibration file (TOML), as for `serra detect`.
+    #[arg(long)]
+    pub camera: Option<PathBuf>,
+    /// Robot model file (TOML) for the poses (default: the nominal robot).
+    #[arg(long)]
+    pub robot: Option<PathBuf>,
+    /// Worker threads over images for the folder runs (as `serra detect`).
+    #[arg(long, default_value_t = 2)]
+    pub threads: usize,
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -34,22 +51,55 @@ fn median(mut v: Vec<f64>) -> f64 {
     v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
 }
 
+/// Run `f(i)` for every image index over `threads` workers (each taking
+/// the next index, as `serra detect` does); wall time in ms.
+fn timed_over(n: usize, threads: usize, f: impl Fn(usize) + Sync) -> f64 {
+    let next = AtomicUsize::new(0);
+    let t = Instant::now();
+    std::thread::scope(|s| {
+        for _ in 0..threads.clamp(1, 16).min(n.max(1)) {
+            s.spawn(|| loop {
+                let i = next.fetch_add(1, Ordering::Relaxed);
+                if i >= n {
+                    break;
+                }
+                f(i);
+            });
+        }
+    });
+    t.elapsed().as_secs_f64() * 1e3
+}
+
 /// Run `serra vision bench`.
 pub fn run(a: BenchArgs) -> anyhow::Result<ExitCode> {
-    let _ = opencv_threads_one();
+    detect::set_opencv_threads(1).map_err(|e| input_error(e.to_string()))?;
     let paths = expand_images(&a.images)?;
+    let params = params_from(a.mm_per_px, a.pot_diameter_mm)?;
+    let geo = Geometry::from_flags(
+        a.camera.as_deref(),
+        a.robot.as_deref(),
+        None,
+        a.pot_diameter_mm,
+        DEFAULT_RIM_X,
+    )?;
     let mut frames = Vec::new();
     for p in &paths {
-        frames.push(detect::read_image(p).map_err(|e| input_error(e.to_string()))?);
+        let img = detect::read_image(p).map_err(|e| input_error(e.to_string()))?;
+        let (ip, _) = image_params(p, detect::frame_size(&img), &params, &geo)
+            .map_err(|e| input_error(format!("{}: {e}", p.display())))?;
+        frames.push((img, ip));
     }
-    let params = params_from(a.mm_per_px, a.pot_diameter_mm)?;
-    let mut det = Detector::new(params).map_err(|e| input_error(e.to_string()))?;
     let reps = a.reps.max(1);
     let bar = progress((2 * reps * frames.len()) as u64, "bench");
     let (mut ours, mut base) = (Vec::new(), Vec::new());
     let mut plants = (0usize, 0usize);
+    let mut dets = frames
+        .iter()
+        .map(|(_, p)| Detector::new(p.clone()))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| input_error(e.to_string()))?;
     for _ in 0..reps {
-        for f in &frames {
+        for ((f, _), det) in frames.iter().zip(&mut dets) {
             let t = Instant::now();
             let d = det.detect(f)?;
             ours.push(t.elapsed().as_secs_f64() * 1e3);
@@ -63,6 +113,7 @@ pub fn run(a: BenchArgs) -> anyhow::Result<ExitCode> {
         }
     }
     bar.finish_and_clear();
+    drop(dets);
     let (sum_o, sum_b): (f64, f64) = (ours.iter().sum(), base.iter().sum());
     let (mo, mb) = (median(ours), median(base));
     println!("frames             {} x {} reps", frames.len(), reps);
@@ -78,9 +129,48 @@ pub fn run(a: BenchArgs) -> anyhow::Result<ExitCode> {
         plants.0 as f64 / (reps * frames.len()) as f64,
         plants.1 as f64 / (reps * frames.len()) as f64
     );
+    drop(frames);
+    folder(&paths, &params, &geo, a.threads, reps)?;
     Ok(ExitCode::SUCCESS)
 }
 
-fn opencv_threads_one() -> Result<(), serra_vision::detect::DetectError> {
-    detect::set_opencv_threads(1)
+/// The folder runs: `serra detect`'s own loop against the baseline's over
+/// the same images and workers, each the best of `reps` runs.
+fn folder(
+    paths: &[PathBuf],
+    params: &DetectParams,
+    geo: &Geometry,
+    threads: usize,
+    reps: usize,
+) -> anyhow::Result<()> {
+    let (mut ours, mut base) = (f64::INFINITY, f64::INFINITY);
+    for _ in 0..reps {
+        let t = Instant::now();
+        let r = detect_all(paths, params, geo, threads)?;
+        ours = ours.min(t.elapsed().as_secs_f64() * 1e3);
+        if let Some(e) = r.iter().find_map(|r| r.result.as_ref().err()) {
+            return Err(input_error(e.clone()));
+        }
+        let failed = AtomicUsize::new(0);
+        let ms = timed_over(paths.len(), threads, |i| {
+            let ok = detect::read_image(Path::new(&paths[i]))
+                .and_then(|m| baseline::detect(&m))
+                .is_ok();
+            if !ok {
+                failed.fetch_add(1, Ordering::Relaxed);
+            }
+        });
+        if failed.load(Ordering::Relaxed) > 0 {
+            return Err(input_error("the baseline failed on an image"));
+        }
+        base = base.min(ms);
+    }
+    println!(
+        "folder             {} images, {threads} threads, decoding included, best of {reps}",
+        paths.len()
+    );
+    println!("serra detect       {ours:.0} ms");
+    println!("farmbot baseline   {base:.0} ms");
+    println!("speed-up           {:.1}x over the folder", base / ours);
+    Ok(())
 }
