@@ -373,13 +373,18 @@ fn vote(pts: &[(f64, f64, f64, f64)], guess: [f64; 2], r: f64) -> Option<([f64; 
     // baseline x86-64 target; for `0 <= c < n` this is the same rounding,
     // half away from zero). The voting was a third of the rim fit's time.
     let lim = n as f64 - 0.5;
-    let round = |c: f64| {
-        let t = c as usize;
-        if c - t as f64 >= 0.5 {
-            t + 1
+    // Through i32 without the saturating cast's checks (between f64 and
+    // u64 that target converts with a branchy sequence): the caller has
+    // checked `0 <= c < n - 0.5`, and n is small.
+    let round = |c: f64| -> usize {
+        debug_assert!((0.0..lim).contains(&c));
+        // SAFETY: `c` is finite and in [0, n), so it fits an i32.
+        let t: i32 = unsafe { c.to_int_unchecked() };
+        (if c - f64::from(t) >= 0.5 {
+            t.wrapping_add(1)
         } else {
             t
-        }
+        }) as usize
     };
     let rho0 = r_lo.max(1);
     let ws: Vec<f32> = (rho0..=r_hi)
@@ -415,7 +420,7 @@ fn vote(pts: &[(f64, f64, f64, f64)], guess: [f64; 2], r: f64) -> Option<([f64; 
                 let rho = f64::from(rho);
                 let (cx, cy) = (u + sgn * rho * g0 - ox, v + sgn * rho * g1 - oy);
                 if (0.0..lim).contains(&cx) && (0.0..lim).contains(&cy) {
-                    acc[round(cy) * n + round(cx)] += w;
+                    acc[round(cy).wrapping_mul(n).wrapping_add(round(cx))] += w;
                     was_in = true;
                 } else if was_in {
                     break;
@@ -489,7 +494,7 @@ fn vote(pts: &[(f64, f64, f64, f64)], guess: [f64; 2], r: f64) -> Option<([f64; 
 /// the rounding of `q` and of `hypot`: where a test of `hypot` against such
 /// bounds is certain, the seed band and the radius histogram skip `hypot`
 /// (a libm call). False for NaN.
-fn surely_outside(q: f64, lo: f64, hi: f64) -> bool {
+pub(super) fn surely_outside(q: f64, lo: f64, hi: f64) -> bool {
     (lo > 0.0 && q < lo * lo * (1.0 - 1e-9)) || q > hi * hi * (1.0 + 1e-9)
 }
 
