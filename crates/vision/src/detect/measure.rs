@@ -398,6 +398,10 @@ pub fn free_directions(
     for y in y0..=y1 {
         for x in x0..=x1 {
             let (dx, dy) = (x as f64 - c.0, y as f64 - c.1);
+            // Most of the box is off the annulus: no hypot for those.
+            if pot::surely_outside(dx * dx + dy * dy, r0, r1) {
+                continue;
+            }
             let d = dx.hypot(dy);
             if d < r0 || d > r1 {
                 continue;
