@@ -234,11 +234,62 @@ fn eval_refuses_a_missing_folder_and_scores_the_committed_fixtures() {
     ] {
         assert!(s.get(k).is_some(), "summary lacks {k}");
     }
-    // Regression floors measured on the committed fixtures (see
-    // docs/vision.md); the laser spot meets its target.
+    // Regression floors a little under what the committed fixtures score
+    // (2026-12-15: recall 0.908, precision 0.944, centre median 9.6 mm,
+    // canopy radius 5.3 %; see docs/vision.md); the laser spot meets its
+    // target.
     assert!(s["laser_err_px"]["median"].as_f64().unwrap() <= 0.5, "{s}");
-    assert!(s["recall"].as_f64().unwrap() >= 0.6, "{s}");
-    assert!(s["precision"].as_f64().unwrap() >= 0.75, "{s}");
+    assert!(s["recall"].as_f64().unwrap() >= 0.89, "{s}");
+    assert!(s["precision"].as_f64().unwrap() >= 0.92, "{s}");
+    assert!(
+        s["centre_err_mm"]["median"].as_f64().unwrap() <= 12.0,
+        "{s}"
+    );
+    assert!(
+        s["canopy_radius_err_pct"]["median"].as_f64().unwrap() <= 7.0,
+        "{s}"
+    );
+}
+
+#[test]
+fn eval_relights_the_fixtures_and_refuses_a_bad_relighting_by_name() {
+    let fixtures = root().join("fixtures/images");
+    let out = serra(&[
+        "vision",
+        "eval",
+        "--fixtures",
+        fixtures.to_str().unwrap(),
+        "--relight",
+        "gain=0.6,cast=1.2:1:x",
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("relight cast"), "{err}");
+    if !fixtures.is_dir() {
+        eprintln!(
+            "skipping the relit evaluation: {} is absent",
+            fixtures.display()
+        );
+        return;
+    }
+    // A frame at 0.6 of the exposure: still most plants (0.877 measured).
+    let out = serra(&[
+        "vision",
+        "eval",
+        "--fixtures",
+        fixtures.to_str().unwrap(),
+        "--relight",
+        "gain=0.6",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let s = &v["summary"];
+    assert!(s["recall"].as_f64().unwrap() >= 0.85, "{s}");
 }
 
 #[test]

@@ -18,4 +18,5 @@ pub mod intrinsics;
 pub mod laser;
 pub mod merge;
 pub mod plant_map;
+pub mod relight;
 pub mod render;

@@ -7,6 +7,7 @@ use serra_motion::RobotModel;
 use serra_vision::detect::{self, Detector};
 use serra_vision::eval::{evaluate_frame, summarise, FrameEval, Stats};
 use serra_vision::ground_truth::GroundTruth;
+use serra_vision::relight::Relight;
 
 use super::{expand_images, progress, sidecar_path, BaseMapper};
 use crate::cli::detect::{params_from, DEFAULT_POT_DIAMETER_MM};
@@ -27,6 +28,11 @@ pub struct EvalArgs {
     /// Pot height (mm) above the bench for the expected rim plane.
     #[arg(long, default_value_t = 110.0)]
     pub pot_height_mm: f64,
+    /// Score under other light: the frames relit before detection, e.g.
+    /// `gain=0.6`, `gamma=1.4`, `cast=1.2:1:0.8` (R:G:B), `desat=0.4`, or
+    /// several comma-separated.
+    #[arg(long, value_name = "SPEC")]
+    pub relight: Option<String>,
 }
 
 fn fmt_stats(s: &Stats, unit: &str) -> String {
@@ -44,6 +50,12 @@ pub fn run(a: EvalArgs) -> anyhow::Result<ExitCode> {
             a.fixtures.display()
         )));
     }
+    let relight = match &a.relight {
+        Some(spec) => {
+            Some(Relight::parse(spec).map_err(|e| input_error(format!("--relight: {e}")))?)
+        }
+        None => None,
+    };
     let images = expand_images(std::slice::from_ref(&a.fixtures))?;
     let robot = RobotModel::nominal();
     let base = params_from(None, Some(a.pot_diameter_mm))?;
@@ -69,6 +81,27 @@ pub fn run(a: EvalArgs) -> anyhow::Result<ExitCode> {
                 continue;
             }
         };
+        let off = gt
+            .pair
+            .as_ref()
+            .map(|name| img.with_file_name(name))
+            .filter(|p| p.is_file())
+            .and_then(|p| detect::read_image(&p).ok());
+        let relit = match relight.as_ref().filter(|r| !r.is_identity()) {
+            None => Ok((frame, off)),
+            Some(r) => r.apply(&frame).and_then(|f| {
+                let o = off.map(|o| r.apply(&o)).transpose()?;
+                Ok((f, o))
+            }),
+        };
+        let (frame, off) = match relit {
+            Ok(f) => f,
+            Err(e) => {
+                bar.suspend(|| eprintln!("serra: error: {}: {e}", img.display()));
+                failed += 1;
+                continue;
+            }
+        };
         let size = detect::frame_size(&frame);
         let rim_x = gt.bench_x + a.pot_height_mm;
         let mut p = base.clone();
@@ -78,12 +111,6 @@ pub fn run(a: EvalArgs) -> anyhow::Result<ExitCode> {
             m.apply_parallax(&mut p);
         }
         let mut det = Detector::new(p).map_err(|e| input_error(e.to_string()))?;
-        let off = gt
-            .pair
-            .as_ref()
-            .map(|name| img.with_file_name(name))
-            .filter(|p| p.is_file())
-            .and_then(|p| detect::read_image(&p).ok());
         let d = match det.detect_with_reference(&frame, off.as_ref()) {
             Ok(d) => d,
             Err(e) => {
