@@ -123,22 +123,49 @@ pub fn keep_components_touching(mask: &Mat, marker: &Mat) -> Result<Mat, DetectE
     Ok(out)
 }
 
-/// CIELAB lightness L* (8-bit) and greenness from a*, `128 + 4 (128 - a)`
-/// saturated to 8 bits (a neutral pixel is 128, a leaf about 190-255), of
-/// a BGR frame from one colour conversion.
-pub fn lightness_and_greenness(bgr: &Mat) -> Result<(Mat, Mat), DetectError> {
+/// CIELAB lightness L* (8-bit), greenness from a*, `128 + 4 (128 - a)`
+/// saturated to 8 bits (a neutral pixel is 128, a leaf about 190-255), and
+/// the 90th percentile of chroma `|(a, b) - 128|` (every other pixel), of a
+/// BGR frame from one colour conversion.
+pub fn lightness_and_greenness(bgr: &Mat) -> Result<(Mat, Mat, f64), DetectError> {
     let mut lab = Mat::default();
     imgproc::cvt_color(bgr, &mut lab, imgproc::COLOR_BGR2Lab, 0)?;
+    let mut hist = [0usize; 182];
+    for px in lab.data_bytes()?.chunks_exact(3).step_by(2) {
+        let c = (f64::from(px[1]) - 128.0).hypot(f64::from(px[2]) - 128.0);
+        hist[(c as usize).min(181)] += 1;
+    }
+    let n: usize = hist.iter().sum();
+    let mut acc = 0usize;
+    let mut chroma_p90 = 181.0;
+    for (i, c) in hist.iter().enumerate() {
+        acc += c;
+        if acc * 10 >= n * 9 {
+            chroma_p90 = i as f64;
+            break;
+        }
+    }
     let mut ch = Vector::<Mat>::new();
     core::split(&lab, &mut ch)?;
     let a = ch.get(1)?;
     let mut g = Mat::default();
     a.convert_to(&mut g, CV_8U, -4.0, 640.0)?;
-    Ok((ch.get(0)?, g))
+    Ok((ch.get(0)?, g, chroma_p90))
 }
 
 /// The lowest greenness threshold: a* at least 6 units toward green.
-const GREENNESS_FLOOR: f64 = 152.0;
+/// The lowest greenness threshold: a* at least 6 units toward green in a
+/// frame of ordinary colourfulness, down to 3 units in a washed-out one
+/// (90th percentile of chroma under [`COLOURFUL_CHROMA`]): on the fixtures
+/// desaturated by 0.4 recall rose from 0.839 to 0.880, at 0.6 of the
+/// exposure from 0.877 to 0.899 (fixtures as they are: one plant fewer).
+fn greenness_floor(chroma_p90: f64) -> f64 {
+    128.0 + 24.0 * (chroma_p90 / COLOURFUL_CHROMA).clamp(0.5, 1.0)
+}
+
+/// The 90th percentile of CIELAB chroma (8-bit a*, b* about 128) of a
+/// frame as colourful as the floor of [`greenness_floor`] expects.
+const COLOURFUL_CHROMA: f64 = 25.0;
 
 /// Otsu's threshold over the histogram bins at or above `from` (the
 /// greenish pixels only: blue mats, black pots and shadows below `from`
@@ -188,8 +215,8 @@ pub fn compute(small: &Mat, p: &DetectParams) -> Result<Masks, DetectError> {
         255.0,
         imgproc::THRESH_BINARY,
     )?;
-    let (lightness, g8) = lightness_and_greenness(small)?;
-    let g_otsu = otsu_above(g8.data_bytes()?, 0).max(GREENNESS_FLOOR);
+    let (lightness, g8, chroma_p90) = lightness_and_greenness(small)?;
+    let g_otsu = otsu_above(g8.data_bytes()?, 0).max(greenness_floor(chroma_p90));
     let mut by_a = Mat::default();
     imgproc::threshold(&g8, &mut by_a, g_otsu, 255.0, imgproc::THRESH_BINARY)?;
     let mut leaf = Mat::default();
