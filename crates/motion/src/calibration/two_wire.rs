@@ -256,8 +256,15 @@ mod tests {
             a2y in -1500.0f64..-600.0, a2z in 1300.0f64..2600.0,
         ) {
             let t = TwoWire::new([a1y, a1z], [a2y, a2z], [0.0, 1000.0]).unwrap();
-            // Only points on the workspace side are expected back.
+            // Only points on the workspace side are expected back, and only
+            // where the two wires cross at a usable angle: with the wires
+            // nearly in line (a point 2.4 mm off the anchors' line, found by
+            // a random case) the lengths hardly fix the point and finite
+            // differences of step 1e-4 mm no longer follow the sensitivity.
             prop_assume!(t.side_of([y, z]) * t.side > 1.0);
+            let (u, v) = ([y - a1y, z - a1z], [y - a2y, z - a2z]);
+            let sin = (u[0] * v[1] - u[1] * v[0]).abs() / (u[0].hypot(u[1]) * v[0].hypot(v[1]));
+            prop_assume!(sin > 0.05);
             let l = t.lengths([y, z]);
             let p = t.point(l[0], l[1]).unwrap();
             prop_assert!((p[0] - y).abs() < 1e-6 && (p[1] - z).abs() < 1e-6,
