@@ -211,20 +211,7 @@ fn eval_refuses_a_missing_folder_and_scores_the_committed_fixtures() {
         );
         return;
     }
-    let out = serra(&[
-        "vision",
-        "eval",
-        "--fixtures",
-        fixtures.to_str().unwrap(),
-        "--json",
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    let s = &v["summary"];
+    let s = eval_summary(&fixtures, &[]);
     for k in [
         "recall",
         "precision",
@@ -235,8 +222,8 @@ fn eval_refuses_a_missing_folder_and_scores_the_committed_fixtures() {
         assert!(s.get(k).is_some(), "summary lacks {k}");
     }
     // Regression floors a little under what the committed fixtures score
-    // (2026-12-15: recall 0.908, precision 0.944, centre median 9.6 mm,
-    // canopy radius 5.3 %; see docs/vision.md); the laser spot meets its
+    // (2026-12-15: recall 0.905, precision 0.944, centre median 9.5 mm,
+    // canopy radius 4.8 %; see docs/vision.md); the laser spot meets its
     // target.
     assert!(s["laser_err_px"]["median"].as_f64().unwrap() <= 0.5, "{s}");
     assert!(s["recall"].as_f64().unwrap() >= 0.89, "{s}");
@@ -272,24 +259,30 @@ fn eval_relights_the_fixtures_and_refuses_a_bad_relighting_by_name() {
         );
         return;
     }
-    // A frame at 0.6 of the exposure: still most plants (0.877 measured).
-    let out = serra(&[
+    // A frame at 0.6 of the exposure: still most plants (0.899 measured).
+    let s = eval_summary(&fixtures, &["--relight", "gain=0.6"]);
+    assert!(s["recall"].as_f64().unwrap() >= 0.85, "{s}");
+}
+
+/// The summary of `serra vision eval --fixtures DIR --json` with `extra`
+/// arguments.
+fn eval_summary(fixtures: &std::path::Path, extra: &[&str]) -> serde_json::Value {
+    let mut args = vec![
         "vision",
         "eval",
         "--fixtures",
         fixtures.to_str().unwrap(),
-        "--relight",
-        "gain=0.6",
         "--json",
-    ]);
+    ];
+    args.extend_from_slice(extra);
+    let out = serra(&args);
     assert!(
         out.status.success(),
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    let s = &v["summary"];
-    assert!(s["recall"].as_f64().unwrap() >= 0.85, "{s}");
+    v["summary"].clone()
 }
 
 #[test]
