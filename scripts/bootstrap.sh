@@ -21,7 +21,7 @@ if ((${#missing[@]})); then
     DEBIAN_FRONTEND=noninteractive "${sudo_cmd[@]}" apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
 fi
 if ! command -v cargo >/dev/null; then
-    echo "bootstrap: cargo not found; install the Rust toolchain (rustup, stable >= 1.85) first" >&2
+    echo "bootstrap: cargo not found; install the Rust toolchain (rustup, stable >= 1.88, the workspace's rust-version) first" >&2
     exit 1
 fi
 for comp in rustfmt clippy; do

@@ -72,31 +72,49 @@ pub fn detect_all(
 ) -> anyhow::Result<Vec<ImageResult>> {
     let n = images.len();
     let bar = progress(n as u64, "detect");
-    let threads = threads.clamp(1, 16).min(n.max(1));
-    let next = std::sync::atomic::AtomicUsize::new(0);
     let mut slots: Vec<Option<ImageResult>> = (0..n).map(|_| None).collect();
     let out = std::sync::Mutex::new(&mut slots);
+    over_indices(
+        n,
+        threads,
+        || None::<Detector>,
+        |det, i| {
+            let r = one_image(&images[i], params, geo, det);
+            bar.inc(1);
+            if let Ok(mut o) = out.lock() {
+                o[i] = Some(r);
+            }
+        },
+    );
+    bar.finish_and_clear();
+    Ok(slots.into_iter().flatten().collect())
+}
+
+/// Run `f(state, i)` for every index below `n` over `threads` workers
+/// (1..=16, no more than `n`), each worker taking the next index and
+/// keeping its own `state` from `init` (a detector, reused from image to
+/// image).
+pub fn over_indices<S>(
+    n: usize,
+    threads: usize,
+    init: impl Fn() -> S + Sync,
+    f: impl Fn(&mut S, usize) + Sync,
+) {
+    let next = std::sync::atomic::AtomicUsize::new(0);
     std::thread::scope(|s| {
-        for _ in 0..threads {
+        for _ in 0..threads.clamp(1, 16).min(n.max(1)) {
             s.spawn(|| {
-                let mut det: Option<Detector> = None;
+                let mut state = init();
                 loop {
                     let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
                     if i >= n {
                         break;
                     }
-                    let path = &images[i];
-                    let r = one_image(path, params, geo, &mut det);
-                    bar.inc(1);
-                    if let Ok(mut o) = out.lock() {
-                        o[i] = Some(r);
-                    }
+                    f(&mut state, i);
                 }
             });
         }
     });
-    bar.finish_and_clear();
-    Ok(slots.into_iter().flatten().collect())
 }
 
 /// What places images in the base frame.

@@ -49,32 +49,12 @@ pub struct SurveyPlan {
     pub time_s: f64,
 }
 
-/// The core's margins (u, v) px: `overlap_frac / 2` of the image, and at
-/// least `whole_plant_mm` at the bench under a central pose while the core
-/// keeps a fifth of the image.
-fn core_margins_px(
-    camera: &CameraModel,
-    robot: &RobotModel,
-    sp: &SurveyParams,
-    pallet: &PalletParams,
-    (w, h): (f64, f64),
-) -> (f64, f64) {
+/// The core's margins (u, v) px of a `w` x `h` image at `mmpx` mm per px
+/// on the bench: `overlap_frac / 2` of the image, and at least
+/// `whole_plant_mm` while the core keeps a fifth of the image.
+fn core_margins_px(sp: &SurveyParams, (w, h): (f64, f64), mmpx: f64) -> (f64, f64) {
     let m = sp.overlap_frac / 2.0;
-    let mmpx = camera
-        .survey_commands(robot, pallet.centre_y, pallet.centre_z)
-        .ok()
-        .and_then(|u| {
-            robot
-                .fk(u, &serra_motion::robot::ToolOffset::default())
-                .ok()
-        })
-        .map(|pose| {
-            camera
-                .view_for_joints(robot, &pose.joints)
-                .mm_per_px(pallet.bench_x)
-        })
-        .filter(|v| v.is_finite() && *v > 0.0);
-    let plant = mmpx.map_or(0.0, |s| sp.whole_plant_mm / s);
+    let plant = sp.whole_plant_mm / mmpx;
     (
         (m * w).max(plant.min(0.4 * w)),
         (m * h).max(plant.min(0.4 * h)),
@@ -93,13 +73,6 @@ pub fn plan_survey(
         camera.intrinsics.width as f64,
         camera.intrinsics.height as f64,
     );
-    let (mu, mv) = core_margins_px(camera, robot, sp, pallet, (w, h));
-    let in_core = |view: &CameraView, p: Yz| -> bool {
-        match view.project(&Position::new(pallet.bench_x, p.y, p.z)) {
-            Some(px) => px[0] >= mu && px[0] <= w - mu && px[1] >= mv && px[1] <= h - mv,
-            None => false,
-        }
-    };
     let pose_at = |c: Yz| -> Option<(SurveyPose, CameraView)> {
         let u = camera.survey_commands(robot, c.y, c.z).ok()?;
         let pose = robot
@@ -119,11 +92,19 @@ pub fn plan_survey(
         pallet.centre_y - pallet.length_y_mm / 2.0,
         pallet.centre_z - pallet.width_z_mm / 2.0,
     );
-    // Lattice pitch from the core's size at the bench under a central pose.
+    // The core, and the lattice pitch from its size, at the bench under a
+    // central pose.
     let mmpx = pose_at(Yz::new(pallet.centre_y, pallet.centre_z))
         .map(|(_, v)| v.mm_per_px(pallet.bench_x))
         .filter(|v| v.is_finite() && *v > 0.0)
         .unwrap_or(0.7);
+    let (mu, mv) = core_margins_px(sp, (w, h), mmpx);
+    let in_core = |view: &CameraView, p: Yz| -> bool {
+        match view.project(&Position::new(pallet.bench_x, p.y, p.z)) {
+            Some(px) => px[0] >= mu && px[0] <= w - mu && px[1] >= mv && px[1] <= h - mv,
+            None => false,
+        }
+    };
     let step = mmpx * (w - 2.0 * mu).min(h - 2.0 * mv);
     let ny = ((pallet.length_y_mm / step).ceil() as usize).max(1);
     let nz = ((pallet.width_z_mm / step).ceil() as usize).max(1);

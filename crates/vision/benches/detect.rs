@@ -92,9 +92,9 @@ fn detectors(frames: &[(Mat, Beam)]) -> Vec<Detector> {
         .collect()
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+/// The median of a sample (NaN when empty).
+fn median(v: Vec<f64>) -> f64 {
+    serra_vision::eval::Stats::of(&v).median
 }
 
 /// Median per stage and per frame over `passes` passes (after one warm-up

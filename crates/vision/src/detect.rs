@@ -403,8 +403,7 @@ impl Detector {
             measure::measure_all(edges, &masks, &seg, r_work, s, (sx, sy), &self.params)?;
         let t_measure = t0.elapsed();
         let centres: Vec<[f64; 2]> = plants.iter().map(|p| p.center_px).collect();
-        let empty_pots =
-            pot::empty_pots(edges, &self.small, &masks, &seg, &centres, r_work, (sx, sy))?;
+        let empty_pots = pot::empty_pots(edges, &self.small, &masks, &centres, r_work, (sx, sy))?;
         plants.sort_by(|a, b| {
             let row = |p: &PlantDetection| (p.center_px[1] / (2.0 * r_work * s)).round();
             row(a)
@@ -463,17 +462,7 @@ impl Detector {
             empty_pots_ms: ms(t_empty - t_measure),
             laser_ms: ms(t0.elapsed() - t_empty),
         };
-        let st = &self.stages;
-        tracing::debug!(
-            resize_ms = st.resize_ms,
-            masks_ms = st.masks_ms,
-            split_ms = st.split_ms,
-            rim_edges_ms = st.rim_edges_ms,
-            measure_ms = st.measure_ms,
-            empty_pots_ms = st.empty_pots_ms,
-            laser_ms = st.laser_ms,
-            "detect stages"
-        );
+        tracing::debug!(stages = ?self.stages, "detect stages");
         // Report in the ground-truth convention: the origin at the top-left
         // corner of the top-left pixel (pixel centres at +0.5).
         let shift = |p: &mut [f64; 2]| {

@@ -93,8 +93,8 @@ struct Obs {
     ray_o: Vector3<f64>,
     ray_d: Vector3<f64>,
     weight: f64,
-    /// Expected pot-centre error (1 sigma, mm).
-    sigma_mm: f64,
+    /// Its view fitted the pot rim (else the stem came from the canopy).
+    rim_fit: bool,
     centrality: f64,
     clipped: bool,
 }
@@ -144,7 +144,7 @@ pub fn merge(views: &[View], p: &MergeParams) -> PlantMap {
                 weight: det.confidence.max(0.05)
                     * (0.2 + centrality)
                     * if det.clipped { CLIPPED_WEIGHT } else { 1.0 },
-                sigma_mm: sigma_of(det, p),
+                rim_fit: det.pot_radius_px.is_some(),
                 centrality,
                 clipped: det.clipped,
             });
@@ -169,15 +169,11 @@ pub fn merge(views: &[View], p: &MergeParams) -> PlantMap {
     // A plant that one view saw, where another view held the same spot
     // well inside its frame and saw no plant near it, is that one view's
     // mistake (a seed between four canopies, a shadow).
-    let keep: Vec<bool> = clusters
+    let mut plants: Vec<MappedPlant> = clusters
         .iter()
-        .map(|c| confirmed(views, &obs, c, p))
+        .zip(plants)
+        .filter_map(|(c, m)| confirmed(views, &obs, c, p).then_some(m))
         .collect();
-    let mut k = 0;
-    plants.retain(|_| {
-        k += 1;
-        keep[k - 1]
-    });
     // Reading order: along the belt (y), then across it (z).
     plants.sort_by(|a: &MappedPlant, b| {
         let row = |m: &MappedPlant| (m.position.y / (2.0 * p.pot_radius_mm)).round();
@@ -197,10 +193,10 @@ pub fn merge(views: &[View], p: &MergeParams) -> PlantMap {
 /// its lean and their errors do not average out; and at least the scatter
 /// (RMS, unweighted) of the views' own points about it, so that one view's
 /// rim fit that the others contradict is not trusted to its nominal error.
-fn position_sigma(members: &[&Obs], pos: &Vector3<f64>) -> f64 {
+fn position_sigma(members: &[&Obs], pos: &Vector3<f64>, p: &MergeParams) -> f64 {
     let best = members
         .iter()
-        .map(|o| o.sigma_mm)
+        .map(|o| o.sigma_mm(p))
         .fold(f64::INFINITY, f64::min);
     let n = members.len().max(1) as f64;
     let scatter = (members
@@ -212,25 +208,23 @@ fn position_sigma(members: &[&Obs], pos: &Vector3<f64>) -> f64 {
         .sum::<f64>()
         / n)
         .sqrt();
-    if best.is_finite() {
-        best.max(scatter)
-    } else {
-        scatter
-    }
+    // A cluster is never empty: `best` is some member's.
+    best.max(scatter)
 }
 
 /// The weight of a view whose canopy is cut by the image border, beside
 /// one that holds the whole canopy.
 const CLIPPED_WEIGHT: f64 = 0.05;
 
-/// The expected pot-centre error of one detection (1 sigma, mm).
-fn sigma_of(det: &crate::detect::PlantDetection, p: &MergeParams) -> f64 {
-    if det.pot_radius_px.is_some() {
-        p.rim_fit_sigma_mm
-    } else {
-        p.canopy_fit_sigma_mm
+impl Obs {
+    /// The expected pot-centre error of this observation (1 sigma, mm).
+    fn sigma_mm(&self, p: &MergeParams) -> f64 {
+        if self.rim_fit {
+            p.rim_fit_sigma_mm
+        } else {
+            p.canopy_fit_sigma_mm
+        }
     }
-    .max(0.1)
 }
 
 /// Whether a cluster of observations is a plant: seen in two views or
@@ -357,10 +351,7 @@ fn summarise(views: &[View], members: &[&Obs], p: &MergeParams) -> MappedPlant {
     // Only views that fitted the rim saw a point at rim height: a stem
     // placed from the canopy carries a parallax that differs from view to
     // view, and rays through it meet at no real height.
-    let rim_views: Vec<&&Obs> = members
-        .iter()
-        .filter(|o| o.sigma_mm <= p.rim_fit_sigma_mm)
-        .collect();
+    let rim_views: Vec<&&Obs> = members.iter().filter(|o| o.rim_fit).collect();
     if rim_views.len() >= 2 {
         let rays: Vec<_> = rim_views
             .iter()
@@ -461,7 +452,7 @@ fn summarise(views: &[View], members: &[&Obs], p: &MergeParams) -> MappedPlant {
         flowers: Some(bd.flowers),
         confidence: Some(conf.clamp(0.0, 1.0)),
         views: Some(views_seen.len() as u32),
-        position_sigma_mm: Some(position_sigma(members, &pos)),
+        position_sigma_mm: Some(position_sigma(members, &pos, p)),
     }
 }
 

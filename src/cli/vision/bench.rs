@@ -17,7 +17,7 @@ use std::time::Instant;
 use serra_vision::detect::{self, baseline, DetectParams, Detector};
 
 use super::{expand_images, progress, DEFAULT_RIM_X};
-use crate::cli::detect::{detect_all, image_params, params_from, Geometry};
+use crate::cli::detect::{detect_all, image_params, over_indices, params_from, Geometry};
 use crate::cli::input_error;
 
 /// Arguments of `serra vision bench`.
@@ -46,28 +46,9 @@ pub struct BenchArgs {
     pub threads: usize,
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
-}
-
-/// Run `f(i)` for every image index over `threads` workers (each taking
-/// the next index, as `serra detect` does); wall time in ms.
-fn timed_over(n: usize, threads: usize, f: impl Fn(usize) + Sync) -> f64 {
-    let next = AtomicUsize::new(0);
-    let t = Instant::now();
-    std::thread::scope(|s| {
-        for _ in 0..threads.clamp(1, 16).min(n.max(1)) {
-            s.spawn(|| loop {
-                let i = next.fetch_add(1, Ordering::Relaxed);
-                if i >= n {
-                    break;
-                }
-                f(i);
-            });
-        }
-    });
-    t.elapsed().as_secs_f64() * 1e3
+/// The median of a sample (NaN when empty).
+fn median(v: Vec<f64>) -> f64 {
+    serra_vision::eval::Stats::of(&v).median
 }
 
 /// Run `serra vision bench`.
@@ -152,14 +133,21 @@ fn folder(
             return Err(input_error(e.clone()));
         }
         let failed = AtomicUsize::new(0);
-        let ms = timed_over(paths.len(), threads, |i| {
-            let ok = detect::read_image(Path::new(&paths[i]))
-                .and_then(|m| baseline::detect(&m))
-                .is_ok();
-            if !ok {
-                failed.fetch_add(1, Ordering::Relaxed);
-            }
-        });
+        let t = Instant::now();
+        over_indices(
+            paths.len(),
+            threads,
+            || (),
+            |_, i| {
+                let ok = detect::read_image(Path::new(&paths[i]))
+                    .and_then(|m| baseline::detect(&m))
+                    .is_ok();
+                if !ok {
+                    failed.fetch_add(1, Ordering::Relaxed);
+                }
+            },
+        );
+        let ms = t.elapsed().as_secs_f64() * 1e3;
         if failed.load(Ordering::Relaxed) > 0 {
             return Err(input_error("the baseline failed on an image"));
         }

@@ -50,12 +50,13 @@ pub fn run(a: EvalArgs) -> anyhow::Result<ExitCode> {
             a.fixtures.display()
         )));
     }
-    let relight = match &a.relight {
-        Some(spec) => {
-            Some(Relight::parse(spec).map_err(|e| input_error(format!("--relight: {e}")))?)
-        }
-        None => None,
-    };
+    let relight = a
+        .relight
+        .as_deref()
+        .map(Relight::parse)
+        .transpose()
+        .map_err(|e| input_error(format!("--relight: {e}")))?
+        .filter(|r| !r.is_identity());
     let images = expand_images(std::slice::from_ref(&a.fixtures))?;
     let robot = RobotModel::nominal();
     let base = params_from(None, Some(a.pot_diameter_mm))?;
@@ -87,7 +88,7 @@ pub fn run(a: EvalArgs) -> anyhow::Result<ExitCode> {
             .map(|name| img.with_file_name(name))
             .filter(|p| p.is_file())
             .and_then(|p| detect::read_image(&p).ok());
-        let relit = match relight.as_ref().filter(|r| !r.is_identity()) {
+        let relit = match &relight {
             None => Ok((frame, off)),
             Some(r) => r.apply(&frame).and_then(|f| {
                 let o = off.map(|o| r.apply(&o)).transpose()?;

@@ -135,16 +135,7 @@ pub fn lightness_and_greenness(bgr: &Mat) -> Result<(Mat, Mat, f64), DetectError
         let c = (f64::from(px[1]) - 128.0).hypot(f64::from(px[2]) - 128.0);
         hist[(c as usize).min(181)] += 1;
     }
-    let n: usize = hist.iter().sum();
-    let mut acc = 0usize;
-    let mut chroma_p90 = 181.0;
-    for (i, c) in hist.iter().enumerate() {
-        acc += c;
-        if acc * 10 >= n * 9 {
-            chroma_p90 = i as f64;
-            break;
-        }
-    }
+    let chroma_p90 = histogram_percentile(&hist, 90).unwrap_or(181) as f64;
     let mut ch = Vector::<Mat>::new();
     core::split(&lab, &mut ch)?;
     let a = ch.get(1)?;
@@ -153,7 +144,6 @@ pub fn lightness_and_greenness(bgr: &Mat) -> Result<(Mat, Mat, f64), DetectError
     Ok((ch.get(0)?, g, chroma_p90))
 }
 
-/// The lowest greenness threshold: a* at least 6 units toward green.
 /// The lowest greenness threshold: a* at least 6 units toward green in a
 /// frame of ordinary colourfulness, down to 3 units in a washed-out one
 /// (90th percentile of chroma under [`COLOURFUL_CHROMA`]): on the fixtures
@@ -311,23 +301,28 @@ fn value_gain(hsv: &Mat) -> Result<f64, DetectError> {
     for px in hsv.data_bytes()?.chunks_exact(3).step_by(2) {
         hist[px[2] as usize] += 1;
     }
-    let n: usize = hist.iter().sum();
-    let target = n - n / 100;
-    let mut acc = 0;
-    let mut p99 = 255.0;
-    for (i, c) in hist.iter().enumerate() {
-        acc += c;
-        if acc >= target {
-            p99 = i as f64;
-            break;
-        }
-    }
+    let p99 = histogram_percentile(&hist, 99).unwrap_or(255) as f64;
     Ok((p99 / BRIGHT_FRAME_V).clamp(0.45, 1.0))
 }
 
 /// The 99th percentile of V of a frame lit as the thresholds expect: one
 /// whose brightest pixels saturate.
 const BRIGHT_FRAME_V: f64 = 255.0;
+
+/// The smallest bin at which the counts of `hist` reach `pct` percent of
+/// their total (integer arithmetic: no rounding at the boundary); `None`
+/// for an empty histogram.
+pub fn histogram_percentile(hist: &[usize], pct: usize) -> Option<usize> {
+    let n: usize = hist.iter().sum();
+    if n == 0 {
+        return None;
+    }
+    let mut acc = 0usize;
+    hist.iter().position(|c| {
+        acc += c;
+        acc * 100 >= n * pct
+    })
+}
 
 /// Estimate the pot radius (working px) when none is given. Pots stand on
 /// a grid, so when there are several canopy blobs (after a closing that
@@ -383,6 +378,19 @@ pub fn estimate_pot_radius(m: &Masks) -> Result<Option<f64>, DetectError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn percentiles_of_a_histogram() {
+        let mut h = [0usize; 10];
+        h[2] = 50;
+        h[5] = 40;
+        h[9] = 10;
+        assert_eq!(histogram_percentile(&h, 50), Some(2));
+        assert_eq!(histogram_percentile(&h, 90), Some(5));
+        assert_eq!(histogram_percentile(&h, 91), Some(9));
+        assert_eq!(histogram_percentile(&h, 100), Some(9));
+        assert_eq!(histogram_percentile(&[0; 4], 90), None);
+    }
 
     /// A thin green ring (an empty green pot's rim) vanishes; a leaf blob,
     /// thin parts included, stays whole.

@@ -143,11 +143,15 @@ pub fn measure_all(
     } else {
         p.canopy_parallax
     };
+    // Where the canopy puts each stem, with the frame's parallax.
+    let guesses: Vec<[f64; 2]> = raw
+        .iter()
+        .map(|c| parallax::toward_stem(*c, pp, k_frame))
+        .collect();
     if (k_frame - p.canopy_parallax).abs() > 1e-3 {
-        for (i, c) in raw.iter().enumerate() {
-            if rims[i].is_none() {
-                let guess = parallax::toward_stem(*c, pp, k_frame);
-                rims[i] = pot::refine_centre(edges, m, guess, r_frame, (sx, sy))?;
+        for (rim, g) in rims.iter_mut().zip(&guesses) {
+            if rim.is_none() {
+                *rim = pot::refine_centre(edges, m, *g, r_frame, (sx, sy))?;
             }
         }
     }
@@ -155,12 +159,11 @@ pub fn measure_all(
     // strong support: on the fixtures, fits within 0.4 rim radii of the
     // parallax-corrected guess were right 57 times in 67, those beyond it
     // wrong 32 times in 35 unless half their circumference was edge.
-    for (i, c) in raw.iter().enumerate() {
-        if let Some(f) = &rims[i] {
-            let g = parallax::toward_stem(*c, pp, k_frame);
+    for (rim, g) in rims.iter_mut().zip(&guesses) {
+        if let Some(f) = rim {
             let shift = (f.center[0] - g[0]).hypot(f.center[1] - g[1]);
             if shift > RIM_SHIFT_TRUST * r_frame && f.support_frac < RIM_STRONG_SUPPORT {
-                rims[i] = None;
+                *rim = None;
             }
         }
     }
@@ -172,7 +175,7 @@ pub fn measure_all(
         let (ccx, ccy) = (a.sx / a.area, a.sy / a.area);
         let (center, pot_r) = match rims[i] {
             Some(c) => (c.center, Some(c.radius)),
-            None => (parallax::toward_stem(raw[i], pp, k_frame), None),
+            None => (guesses[i], None),
         };
         let (cwx, cwy) = ((center[0] + 0.5) / sx - 0.5, (center[1] + 0.5) / sy - 0.5);
         // Canopy extent per sector from the stem point.

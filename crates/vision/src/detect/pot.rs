@@ -18,7 +18,6 @@ use opencv::imgproc;
 use opencv::prelude::*;
 
 use super::masks::Masks;
-use super::segment::Segmentation;
 use super::{DetectError, EmptyPot};
 
 /// A fitted rim.
@@ -69,14 +68,8 @@ struct EdgePoint {
 }
 
 impl RimEdges {
-    /// The edges of a full-resolution BGR frame for rims of radius `r` px.
-    pub fn new(bgr: &Mat, r: f64) -> Result<Self, DetectError> {
-        let mut e = Self::default();
-        e.update(bgr, r)?;
-        Ok(e)
-    }
-
-    /// As [`RimEdges::new`], in place.
+    /// The edges of a full-resolution BGR frame for rims of radius `r` px,
+    /// in place of the last frame's.
     pub fn update(&mut self, bgr: &Mat, r: f64) -> Result<(), DetectError> {
         let f = (r / RIM_RADIUS_PX).floor().clamp(1.0, 4.0) as i32;
         let [grey, small, blur, edges, gx, gy] = &mut self.buf;
@@ -577,7 +570,6 @@ pub fn empty_pots(
     edges: &RimEdges,
     small: &Mat,
     m: &Masks,
-    seg: &Segmentation,
     plants_full: &[[f64; 2]],
     r: f64,
     (sx, sy): (f64, f64),
@@ -609,7 +601,6 @@ pub fn empty_pots(
     let colours = small.data_bytes()?;
     let (w, h) = (m.canopy.cols() as usize, m.canopy.rows() as usize);
     let s = 0.5 * (sx + sy);
-    let _ = seg;
     let mut out: Vec<EmptyPot> = Vec::new();
     for c in circles.iter() {
         let (cx, cy, cr) = (f64::from(c[0]), f64::from(c[1]), f64::from(c[2]));

@@ -15,7 +15,7 @@ use opencv::core::{self, Mat, Point, Scalar, Size, CV_32F, CV_32S};
 use opencv::imgproc;
 use opencv::prelude::*;
 
-use super::masks::{disc, Masks};
+use super::masks::{disc, histogram_percentile, Masks};
 use super::{DetectError, DetectParams};
 
 /// One plant's seed point and region label.
@@ -40,19 +40,16 @@ pub struct Segmentation {
     pub seeds: Vec<Seed>,
 }
 
+/// The canopy density's blur (sigma) in pot radii.
+const DENSITY_SIGMA: f64 = 0.55;
+
 /// Canopy density: the canopy mask (flowers weighted extra) blurred with
-/// three box passes (about a Gaussian of sigma `sigma_frac` pot radii `r`),
+/// three box passes (about a Gaussian of sigma [`DENSITY_SIGMA`] pot radii `r`),
 /// mirrored at the frame's edges so that a canopy cut by the edge keeps its
 /// peak near the edge.
-fn density(
-    m: &Masks,
-    r: f64,
-    sigma_frac: f64,
-    crown_weight: f64,
-    flower_weight: f64,
-) -> Result<Mat, DetectError> {
+fn density(m: &Masks, r: f64, crown_weight: f64, flower_weight: f64) -> Result<Mat, DetectError> {
     let f = crown_weighted(m, crown_weight)?;
-    let sigma = (sigma_frac * r).max(1.5);
+    let sigma = (DENSITY_SIGMA * r).max(1.5);
     // Three box passes of width b approximate a Gaussian of sigma
     // sqrt(3 (b^2 - 1) / 12) = sqrt((b^2 - 1) / 4).
     let b = (((4.0 * sigma * sigma + 1.0).sqrt().round() as i32) | 1).max(3);
@@ -77,9 +74,10 @@ fn density(
 
 /// The canopy mask (0..1) weighted by `1 + w l`, where `l` is the
 /// lightness over the frame's 90th percentile of canopy lightness (at
-/// most [`CROWN_LIGHT_CAP`]), scaled by `1 / (1 + w CROWN_LIGHT_CAP)`: a plant's crown stands higher and less shaded than the leaves
-/// where two canopies meet, so its density peak sits nearer the stem even
-/// where the canopies close over the bench.
+/// most [`CROWN_LIGHT_CAP`]), scaled by `1 / (1 + w CROWN_LIGHT_CAP)`: a
+/// plant's crown stands higher and less shaded than the leaves where two
+/// canopies meet, so its density peak sits nearer the stem even where the
+/// canopies close over the bench.
 fn crown_weighted(m: &Masks, w: f64) -> Result<Mat, DetectError> {
     let mut f = Mat::default();
     m.canopy.convert_to(&mut f, CV_32F, 1.0 / 255.0, 0.0)?;
@@ -88,25 +86,14 @@ fn crown_weighted(m: &Masks, w: f64) -> Result<Mat, DetectError> {
     }
     let light = m.lightness.data_bytes()?;
     let mut hist = [0usize; 256];
-    let mut n = 0usize;
     for (l, c) in light.iter().zip(m.canopy.data_bytes()?) {
         if *c != 0 {
             hist[*l as usize] += 1;
-            n += 1;
         }
     }
-    if n == 0 {
+    let Some(l90) = histogram_percentile(&hist, 90) else {
         return Ok(f);
-    }
-    let mut acc = 0usize;
-    let mut l90 = 255usize;
-    for (i, c) in hist.iter().enumerate() {
-        acc += c;
-        if acc * 10 >= n * 9 {
-            l90 = i;
-            break;
-        }
-    }
+    };
     // Scaled so that the density stays within 0..1 (the flood's levels).
     let top = 1.0 + w * CROWN_LIGHT_CAP;
     let gain: Vec<f32> = (0..256)
@@ -127,13 +114,12 @@ const CROWN_LIGHT_CAP: f64 = 1.5;
 fn peaks(
     density: &Mat,
     r: f64,
-    sigma_frac: f64,
     spacing: f64,
     crown_weight: f64,
     p: &DetectParams,
 ) -> Result<Vec<(f64, f64, f64)>, DetectError> {
     let (w, h) = (density.cols(), density.rows());
-    let sigma = (sigma_frac * r).max(1.5);
+    let sigma = (DENSITY_SIGMA * r).max(1.5);
     let half = (spacing * 0.5).max(1.0) as i32;
     let mut dil = Mat::default();
     imgproc::dilate(
@@ -180,12 +166,12 @@ fn peaks(
 /// density is a plateau with one peak for several plants, but their crowns
 /// still stand out. The seeded watershed then runs on the plain density.
 pub fn split(m: &Masks, r: f64, p: &DetectParams) -> Result<Segmentation, DetectError> {
-    let plain = density(m, r, 0.55, 0.0, p.flower_weight)?;
+    let plain = density(m, r, 0.0, p.flower_weight)?;
     let spacing = p.marker_spacing * r;
-    let mut seeds = peaks(&plain, r, 0.55, spacing, 0.0, p)?;
+    let mut seeds = peaks(&plain, r, spacing, 0.0, p)?;
     if p.crown_weight > 0.0 {
-        let crown = density(m, r, 0.55, p.crown_weight, p.flower_weight)?;
-        for c in peaks(&crown, r, 0.55, spacing, p.crown_weight, p)? {
+        let crown = density(m, r, p.crown_weight, p.flower_weight)?;
+        for c in peaks(&crown, r, spacing, p.crown_weight, p)? {
             if seeds
                 .iter()
                 .all(|q| (q.1 - c.1).hypot(q.2 - c.2) >= spacing)
