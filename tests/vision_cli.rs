@@ -2,15 +2,11 @@
 //! on synthetic frames written to a temporary folder (and on the committed
 //! fixtures when present).
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
 
-fn serra(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_serra"))
-        .args(args)
-        .output()
-        .expect("the serra binary runs")
-}
+use std::path::{Path, PathBuf};
+
+use common::{json, serra, serra_ok};
 
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -116,7 +112,7 @@ fn detect_with_camera_and_pose_gives_base_frame_positions() {
     let good = dir.path().join("pallet.png");
     write_pallet(&good, 640, 480);
     let cam = root().join("fixtures/camera.toml");
-    let out = serra(&[
+    let out = serra_ok(&[
         "detect",
         good.to_str().unwrap(),
         "--json",
@@ -125,11 +121,6 @@ fn detect_with_camera_and_pose_gives_base_frame_positions() {
         "--pose",
         "10,20,0",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     for p in v[0]["plants"].as_array().unwrap() {
         let m = &p["center_mm"];
@@ -151,7 +142,7 @@ fn map_merges_views_into_a_valid_plant_map() {
     let poses = dir.path().join("poses.csv");
     std::fs::write(&poses, "image,u1,u2,u3\na.png,10,20,0\nb.png,10,20,0\n").unwrap();
     let out_map = dir.path().join("map.json");
-    let out = serra(&[
+    serra_ok(&[
         "map",
         a.to_str().unwrap(),
         b.to_str().unwrap(),
@@ -160,11 +151,6 @@ fn map_merges_views_into_a_valid_plant_map() {
         "--out",
         out_map.to_str().unwrap(),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let map = serra_vision::plant_map::PlantMap::from_file(&out_map).expect("a valid plant map");
     // The same view twice: every plant once.
     assert_eq!(map.plants.len(), 12, "{:?}", map.plants);
@@ -275,21 +261,14 @@ fn eval_summary(fixtures: &std::path::Path, extra: &[&str]) -> serde_json::Value
         "--json",
     ];
     args.extend_from_slice(extra);
-    let out = serra(&args);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    v["summary"].clone()
+    json(&serra_ok(&args))["summary"].clone()
 }
 
 #[test]
 fn calibrate_recovers_a_simulated_mount_and_writes_a_camera_file() {
     let dir = tempfile::tempdir().unwrap();
     let out_cam = dir.path().join("cam.toml");
-    let out = serra(&[
+    serra_ok(&[
         "vision",
         "calibrate",
         "--simulate",
@@ -298,11 +277,6 @@ fn calibrate_recovers_a_simulated_mount_and_writes_a_camera_file() {
         "--out",
         out_cam.to_str().unwrap(),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let cam = serra_vision::camera_model::CameraModel::from_file(&out_cam).expect("a camera file");
     // The default perturbation is +6 mm on x3: recovered within 1.5 mm.
     assert!(
@@ -332,7 +306,7 @@ fn calibrate_recovers_intrinsics_from_chessboard_views() {
     let (a, b) = (dir.path().join("a.toml"), dir.path().join("b.toml"));
     // Views rendered through a camera unlike the nominal one, then the
     // folder path on the written files.
-    let out = serra(&[
+    serra_ok(&[
         "vision",
         "calibrate",
         "--simulate-chessboard",
@@ -341,11 +315,6 @@ fn calibrate_recovers_intrinsics_from_chessboard_views() {
         "--out",
         a.to_str().unwrap(),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let mut truth = CameraModel::nominal().scaled_to(640, 480);
     truth.intrinsics.fx *= 1.03;
     truth.intrinsics.cx += 7.0;
@@ -372,7 +341,7 @@ fn calibrate_recovers_intrinsics_from_chessboard_views() {
         "{:?}",
         fit.distortion
     );
-    let out = serra(&[
+    serra_ok(&[
         "vision",
         "calibrate",
         "--chessboard",
@@ -380,11 +349,6 @@ fn calibrate_recovers_intrinsics_from_chessboard_views() {
         "--out",
         b.to_str().unwrap(),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let again = CameraModel::from_file(&b).expect("a camera file");
     assert!((again.intrinsics.fx - fit.intrinsics.fx).abs() < 0.05);
     // Bad input: a square board, and a folder without enough views.

@@ -1,5 +1,5 @@
-//! Helpers shared by the end-to-end tests that run `serra sim` (not a test
-//! itself; each test binary uses what it needs).
+//! Helpers shared by the end-to-end tests that run the `serra` binary (not
+//! a test itself; each test binary uses what it needs).
 #![allow(dead_code)]
 
 use std::io::{BufRead, BufReader};
@@ -58,6 +58,19 @@ pub fn serra(args: &[&str]) -> Output {
         .args(args)
         .output()
         .expect("run serra")
+}
+
+/// Run `serra ARGS...`, which must succeed (panics with its stderr if not).
+pub fn serra_ok(args: &[&str]) -> Output {
+    let out = serra(args);
+    assert!(
+        out.status.success(),
+        "serra {}: {}\n{}",
+        args.join(" "),
+        out.status,
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
 }
 
 /// stdout as JSON (panics with both streams if it is not).
