@@ -132,16 +132,36 @@ pub fn lightness_and_greenness(bgr: &Mat) -> Result<(Mat, Mat, f64), DetectError
     imgproc::cvt_color(bgr, &mut lab, imgproc::COLOR_BGR2Lab, 0)?;
     let mut hist = [0usize; 182];
     for px in lab.data_bytes()?.chunks_exact(3).step_by(2) {
-        let c = (f64::from(px[1]) - 128.0).hypot(f64::from(px[2]) - 128.0);
-        hist[(c as usize).min(181)] += 1;
+        hist[chroma_bin(px[1], px[2])] += 1;
     }
     let chroma_p90 = histogram_percentile(&hist, 90).unwrap_or(181) as f64;
-    let mut ch = Vector::<Mat>::new();
-    core::split(&lab, &mut ch)?;
-    let a = ch.get(1)?;
-    let mut g = Mat::default();
-    a.convert_to(&mut g, CV_8U, -4.0, 640.0)?;
-    Ok((ch.get(0)?, g, chroma_p90))
+    // L* and the greenness in one pass (was a split and a conversion):
+    // `640 - 4 a` is an integer, so OpenCV's rounding and saturation of
+    // `convert_to(CV_8U, -4, 640)` is this clamp.
+    let zero = || Mat::new_rows_cols_with_default(lab.rows(), lab.cols(), CV_8U, Scalar::all(0.0));
+    let (mut l, mut g) = (zero()?, zero()?);
+    for ((px, lo), go) in lab
+        .data_bytes()?
+        .chunks_exact(3)
+        .zip(l.data_bytes_mut()?)
+        .zip(g.data_bytes_mut()?)
+    {
+        *lo = px[0];
+        *go = (640 - 4 * i32::from(px[1])).clamp(0, 255) as u8;
+    }
+    Ok((l, g, chroma_p90))
+}
+
+/// The chroma histogram's bin of 8-bit (a*, b*): `hypot(a - 128, b - 128)`
+/// truncated, at most 181. The integer square root of the exact integer
+/// sum of squares, which is the same bin (tested over every pair) and no
+/// libm call per pixel (it was a tenth of the masks' time).
+fn chroma_bin(a: u8, b: u8) -> usize {
+    let (da, db) = (i32::from(a) - 128, i32::from(b) - 128);
+    // Below 2^15: the f64 square root of an exact integer, truncated, is
+    // its integer square root.
+    let q = (da * da + db * db) as u32;
+    (f64::from(q).sqrt() as usize).min(181)
 }
 
 /// The lowest greenness threshold: a* at least 6 units toward green in a
@@ -378,6 +398,38 @@ pub fn estimate_pot_radius(m: &Masks) -> Result<Option<f64>, DetectError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn chroma_bins_are_those_of_hypot() {
+        for a in 0..=255u8 {
+            for b in 0..=255u8 {
+                let c = (f64::from(a) - 128.0).hypot(f64::from(b) - 128.0);
+                assert_eq!(chroma_bin(a, b), (c as usize).min(181), "{a} {b}");
+            }
+        }
+    }
+
+    #[test]
+    fn lightness_and_greenness_are_opencvs_split_and_conversion() {
+        let mut img =
+            Mat::new_rows_cols_with_default(97, 131, core::CV_8UC3, Scalar::all(0.0)).unwrap();
+        core::randu(&mut img, &Scalar::all(0.0), &Scalar::all(256.0)).unwrap();
+        let (l, g, _) = lightness_and_greenness(&img).unwrap();
+        let mut lab = Mat::default();
+        imgproc::cvt_color(&img, &mut lab, imgproc::COLOR_BGR2Lab, 0).unwrap();
+        let mut ch = Vector::<Mat>::new();
+        core::split(&lab, &mut ch).unwrap();
+        let mut g_cv = Mat::default();
+        ch.get(1)
+            .unwrap()
+            .convert_to(&mut g_cv, CV_8U, -4.0, 640.0)
+            .unwrap();
+        assert_eq!(
+            l.data_bytes().unwrap(),
+            ch.get(0).unwrap().data_bytes().unwrap()
+        );
+        assert_eq!(g.data_bytes().unwrap(), g_cv.data_bytes().unwrap());
+    }
 
     #[test]
     fn percentiles_of_a_histogram() {

@@ -1,6 +1,8 @@
 //! Per-plant measures from the segmentation: canopy area, centre, outline,
 //! radius from the stem point, flowers, free directions, confidence.
 
+use std::cmp::Ordering;
+
 use opencv::core::{self, Mat, Point, Rect, Vector};
 use opencv::imgproc;
 use opencv::prelude::*;
@@ -187,9 +189,15 @@ pub fn measure_all(
                     continue;
                 }
                 let (dx, dy) = (x as f64 - cwx, y as f64 - cwy);
+                let sct = sector_at(dx, dy);
+                // Surely no farther than the sector's farthest point so
+                // far: no hypot (most pixels are not the farthest).
+                let e = ext[sct];
+                if e > 0.5 && pot::surely_outside(dx * dx + dy * dy, e - 0.5, f64::INFINITY) {
+                    continue;
+                }
                 let d = dx.hypot(dy) + 0.5;
-                let sct = sector_of(dy.atan2(dx));
-                if d > ext[sct] {
+                if d > e {
                     ext[sct] = d;
                 }
             }
@@ -248,6 +256,54 @@ fn sector_of(angle: f64) -> usize {
     ((a / std::f64::consts::TAU * SECTORS as f64) as usize).min(SECTORS - 1)
 }
 
+/// `sector_of(dy.atan2(dx))` without the libm call where it is certain: an
+/// arctangent within 1e-7 rad ([`atan_unit`]) puts the angle within about
+/// 1e-6 sectors of the exact one, so away from the sector boundaries (by
+/// 1e-4 sectors) the sector is the same; nearer them, at the origin and
+/// for non-finite input, the exact `atan2`. The arctangent was a tenth of
+/// the measures' time.
+fn sector_at(dx: f64, dy: f64) -> usize {
+    use std::f64::consts::{FRAC_PI_2, PI, TAU};
+    let (x, y) = (dx.abs(), dy.abs());
+    let a = if y <= x {
+        atan_unit(y / x)
+    } else {
+        FRAC_PI_2 - atan_unit(x / y)
+    };
+    let a = if dx < 0.0 { PI - a } else { a };
+    let a = if dy < 0.0 { TAU - a } else { a };
+    let t = a / TAU * SECTORS as f64;
+    let k = t.floor();
+    // False for NaN (0 / 0, infinities): the exact path decides.
+    if t - k > 1e-4 && k + 1.0 - t > 1e-4 && (0.0..SECTORS as f64).contains(&k) {
+        k as usize
+    } else {
+        sector_of(dy.atan2(dx))
+    }
+}
+
+/// `atan(z)` for `z` in [0, 1] within 1e-7 rad (an odd polynomial of degree
+/// 17, Abramowitz and Stegun 4.4.49, error at most 2e-8; checked against
+/// `atan` in the tests).
+fn atan_unit(z: f64) -> f64 {
+    const C: [f64; 8] = [
+        -0.333_331_452_8,
+        0.199_935_508_5,
+        -0.142_088_994_4,
+        0.106_562_639_3,
+        -0.075_289_640_0,
+        0.042_909_613_8,
+        -0.016_165_736_7,
+        0.002_866_225_7,
+    ];
+    let z2 = z * z;
+    let mut p = C[7];
+    for c in C[..7].iter().rev() {
+        p = p * z2 + c;
+    }
+    z + z * z2 * p
+}
+
 /// The density-weighted centre within `radius` of the peak (sub-pixel).
 fn weighted_peak(
     density: &Mat,
@@ -270,7 +326,7 @@ fn weighted_peak(
     let (mut s, mut sx, mut sy) = (0.0, 0.0, 0.0);
     for y in y0..=y1 {
         for x in x0..=x1 {
-            if (x as f64 - peak.0).hypot(y as f64 - peak.1) > rr {
+            if pot::cmp_hypot(x as f64 - peak.0, y as f64 - peak.1, rr) == Some(Ordering::Greater) {
                 continue;
             }
             // Weight by how close to the peak value (the top of the hill).
@@ -398,6 +454,10 @@ pub fn free_directions(
     let y0 = (c.1 - r1).floor().max(0.0) as usize;
     let x1 = ((c.0 + r1).ceil() as usize).min(w - 1);
     let y1 = ((c.1 + r1).ceil() as usize).min(h - 1);
+    // Squared distances surely inside the annulus (margins as in
+    // `pot::surely_outside`).
+    let sure_in = r0 >= 0.0 && r1 > 0.0;
+    let (in_lo, in_hi) = (r0 * r0 * (1.0 + 1e-9), r1 * r1 * (1.0 - 1e-9));
     for y in y0..=y1 {
         for x in x0..=x1 {
             let (dx, dy) = (x as f64 - c.0, y as f64 - c.1);
@@ -405,11 +465,15 @@ pub fn free_directions(
             if pot::surely_outside(dx * dx + dy * dy, r0, r1) {
                 continue;
             }
-            let d = dx.hypot(dy);
-            if d < r0 || d > r1 {
-                continue;
+            // Inside with a margin: no hypot either.
+            let q = dx * dx + dy * dy;
+            if !(sure_in && q > in_lo && q < in_hi) {
+                let d = dx.hypot(dy);
+                if d < r0 || d > r1 {
+                    continue;
+                }
             }
-            let s = sector_of(dy.atan2(dx));
+            let s = sector_at(dx, dy);
             tot[s] += 1;
             if canopy[y * w + x] != 0 {
                 hit[s] += 1;
@@ -449,4 +513,40 @@ pub fn free_directions(
     }
     out.sort_by(f64::total_cmp);
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_arctangent_is_within_1e7() {
+        let n = 1_000_000;
+        for i in 0..=n {
+            let z = f64::from(i) / f64::from(n);
+            assert!((atan_unit(z) - z.atan()).abs() < 1e-7, "{z}");
+        }
+    }
+
+    #[test]
+    fn sectors_are_those_of_atan2() {
+        // Pixel offsets from centres on and off the grid, the boundaries
+        // (axes, diagonals) included.
+        for (cx, cy) in [(0.0, 0.0), (0.5, 0.5), (0.3, 0.7), (0.123_456, 0.987_654)] {
+            for y in -120..=120 {
+                for x in -120..=120 {
+                    let (dx, dy) = (f64::from(x) - cx, f64::from(y) - cy);
+                    assert_eq!(sector_at(dx, dy), sector_of(dy.atan2(dx)), "{dx} {dy}");
+                }
+            }
+        }
+        for (dx, dy) in [
+            (f64::NAN, 1.0),
+            (0.0, 0.0),
+            (-0.0, -0.0),
+            (f64::INFINITY, 1.0),
+        ] {
+            assert_eq!(sector_at(dx, dy), sector_of(dy.atan2(dx)), "{dx} {dy}");
+        }
+    }
 }

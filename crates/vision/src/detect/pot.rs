@@ -12,6 +12,8 @@
 //! wall seen in perspective drop out. The fit is trusted only with enough
 //! points spread over enough of the circle.
 
+use std::cmp::Ordering;
+
 use nalgebra::{Matrix3, Vector3};
 use opencv::core::{self, Mat, Vector, CV_16S};
 use opencv::imgproc;
@@ -426,7 +428,7 @@ fn vote(pts: &[(f64, f64, f64, f64)], guess: [f64; 2], r: f64) -> Option<([f64; 
     for iy in 1..n - 1 {
         for ix in 1..n - 1 {
             let (dx, dy) = (ix as f64 - reach, iy as f64 - reach);
-            if dx.hypot(dy) > reach {
+            if cmp_hypot(dx, dy, reach) == Some(Ordering::Greater) {
                 continue;
             }
             let mut sum = 0.0;
@@ -491,6 +493,22 @@ pub(super) fn surely_outside(q: f64, lo: f64, hi: f64) -> bool {
     (lo > 0.0 && q < lo * lo * (1.0 - 1e-9)) || q > hi * hi * (1.0 + 1e-9)
 }
 
+/// `dx.hypot(dy).partial_cmp(&r)`, from the squared distance where that is
+/// certain (margins as in [`surely_outside`]): the libm call only near the
+/// circle or for non-finite input.
+pub(super) fn cmp_hypot(dx: f64, dy: f64, r: f64) -> Option<Ordering> {
+    let q = dx * dx + dy * dy;
+    if r > 0.0 {
+        if q < r * r * (1.0 - 1e-9) {
+            return Some(Ordering::Less);
+        }
+        if q > r * r * (1.0 + 1e-9) {
+            return Some(Ordering::Greater);
+        }
+    }
+    dx.hypot(dy).partial_cmp(&r)
+}
+
 /// Weighted algebraic (Kasa) circle fit: `x^2 + y^2 + D x + E y + F = 0`.
 fn kasa(pts: &[(f64, f64)], w: &[f64]) -> Option<(f64, f64, f64)> {
     let (mut mx, mut my, mut sw) = (0.0, 0.0, 0.0);
@@ -539,7 +557,7 @@ fn disc_share(w: usize, h: usize, c: (f64, f64), rr: f64, test: impl Fn(usize) -
     );
     for y in y0..=y1 {
         for x in x0..=x1 {
-            if (x as f64 - c.0).hypot(y as f64 - c.1) <= rr {
+            if cmp_hypot(x as f64 - c.0, y as f64 - c.1, rr).is_some_and(Ordering::is_le) {
                 n += 1;
                 hit += u32::from(test(y * w + x));
             }
@@ -637,4 +655,39 @@ pub fn empty_pots(
         });
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hypot_comparisons_are_those_of_hypot() {
+        let rs = [
+            0.0,
+            1e-300,
+            0.5,
+            1.0,
+            5.0,
+            16.8,
+            33.6,
+            112.0,
+            1e200,
+            -3.0,
+            f64::NAN,
+        ];
+        for r in rs {
+            for y in -130..=130 {
+                for x in -130..=130 {
+                    for (ox, oy) in [(0.0, 0.0), (0.5, 0.25), (0.1234, 0.8765)] {
+                        let (dx, dy) = (f64::from(x) - ox, f64::from(y) - oy);
+                        assert_eq!(cmp_hypot(dx, dy, r), dx.hypot(dy).partial_cmp(&r));
+                    }
+                }
+            }
+        }
+        for (dx, dy) in [(f64::NAN, 0.0), (f64::INFINITY, 1.0), (1e200, 1e200)] {
+            assert_eq!(cmp_hypot(dx, dy, 2.0), dx.hypot(dy).partial_cmp(&2.0));
+        }
+    }
 }

@@ -11,11 +11,14 @@
 //! plants meet, add the seeds the plateau lacks (see [`split`]). Regions
 //! with too little canopy are dropped.
 
+use std::cmp::Ordering;
+
 use opencv::core::{self, Mat, Point, Scalar, Size, CV_32F, CV_32S};
 use opencv::imgproc;
 use opencv::prelude::*;
 
 use super::masks::{disc, histogram_percentile, Masks};
+use super::pot::cmp_hypot;
 use super::{DetectError, DetectParams};
 
 /// One plant's seed point and region label.
@@ -151,11 +154,16 @@ fn peaks(
     cands.sort_by(|a, b| b.0.total_cmp(&a.0));
     let mut out: Vec<(f64, f64, f64)> = Vec::new();
     for c in cands {
-        if out.iter().all(|q| (q.1 - c.1).hypot(q.2 - c.2) >= spacing) {
+        if out.iter().all(|q| at_least(q, &c, spacing)) {
             out.push(c);
         }
     }
     Ok(out)
+}
+
+/// Whether the peaks `(density, x, y)` are at least `spacing` apart.
+fn at_least(a: &(f64, f64, f64), b: &(f64, f64, f64), spacing: f64) -> bool {
+    cmp_hypot(a.1 - b.1, a.2 - b.2, spacing).is_some_and(Ordering::is_ge)
 }
 
 /// Split the canopy mask at working resolution; `r` is the expected pot
@@ -172,10 +180,7 @@ pub fn split(m: &Masks, r: f64, p: &DetectParams) -> Result<Segmentation, Detect
     if p.crown_weight > 0.0 {
         let crown = density(m, r, p.crown_weight, p.flower_weight)?;
         for c in peaks(&crown, r, spacing, p.crown_weight, p)? {
-            if seeds
-                .iter()
-                .all(|q| (q.1 - c.1).hypot(q.2 - c.2) >= spacing)
-            {
+            if seeds.iter().all(|q| at_least(q, &c, spacing)) {
                 seeds.push(c);
             }
         }
