@@ -89,4 +89,50 @@ fn bad_input_exits_with_2_and_names_it() {
     let out = generate(dir.path(), &["--camera", cam.to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("cam.toml"));
+    let out = generate(dir.path(), &["--style", "glossy"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--style glossy"));
+}
+
+#[test]
+fn holdout_style_draws_its_own_pots_and_lamps() {
+    use serra_motion::scenario::PotColour;
+    let dir = tempfile::tempdir().unwrap();
+    let args = [
+        "--seed", "4", "--count", "3", "--width", "320", "--height", "240", "--style", "holdout",
+    ];
+    let out = generate(dir.path(), &args);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let mut colours = Vec::new();
+    for i in 0..3 {
+        let gt = GroundTruth::from_file(&dir.path().join(format!("img_{i:04}.json"))).unwrap();
+        colours.extend(gt.plants.iter().map(|p| p.pot_colour));
+        // Its own lamps, not the standard set's (jittered) casts.
+        let cast = gt.conditions.colour_cast;
+        assert!(
+            [
+                [1.16, 1.0, 0.78],
+                [1.1, 0.9, 1.16],
+                [0.9, 0.98, 1.15],
+                [1.0, 1.0, 1.0]
+            ]
+            .contains(&cast),
+            "{cast:?}"
+        );
+    }
+    assert!(
+        colours.iter().all(|c| matches!(
+            c,
+            PotColour::White | PotColour::Grey | PotColour::Blue | PotColour::Black
+        )),
+        "{colours:?}"
+    );
+    assert!(
+        colours.iter().any(|c| *c != PotColour::Black),
+        "{colours:?}"
+    );
 }

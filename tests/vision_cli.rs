@@ -250,6 +250,26 @@ fn eval_relights_the_fixtures_and_refuses_a_bad_relighting_by_name() {
     assert!(s["recall"].as_f64().unwrap() >= 0.85, "{s}");
 }
 
+#[test]
+fn eval_holds_up_on_a_held_out_look() {
+    // Pots, leaves and light the detector was not tuned on (white, grey
+    // and blue pots, plain rounder leaves, other lamps): 12 views of seed
+    // 77 scored recall 0.947 and precision 0.982 (2026-12-15).
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().to_str().unwrap();
+    serra_ok(&[
+        "fixtures", "generate", "--out", out, "--seed", "77", "--count", "12", "--style",
+        "holdout", "--quiet",
+    ]);
+    let s = eval_summary(dir.path(), &[]);
+    assert!(s["recall"].as_f64().unwrap() >= 0.9, "{s}");
+    assert!(s["precision"].as_f64().unwrap() >= 0.93, "{s}");
+    assert!(
+        s["centre_err_mm"]["median"].as_f64().unwrap() <= 10.0,
+        "{s}"
+    );
+}
+
 /// The summary of `serra vision eval --fixtures DIR --json` with `extra`
 /// arguments.
 fn eval_summary(fixtures: &std::path::Path, extra: &[&str]) -> serde_json::Value {

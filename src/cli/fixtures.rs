@@ -4,7 +4,9 @@
 //! `img_0000.jpg` .. with their ground truth (`img_0000.json`); every
 //! fourth index also gets a laser-off twin (`img_0003_laser_off.jpg`).
 //! Image i depends only on the seed and i, so a larger `--count` extends a
-//! set and `--start` renders any slice of it.
+//! set and `--start` renders any slice of it. `--style holdout` renders
+//! other pots, leaves and light than the committed set's, for judging the
+//! detector on a look it was not tuned on.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -14,7 +16,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use serra_motion::scenario::Scenario;
 use serra_motion::RobotModel;
 use serra_vision::camera_model::CameraModel;
-use serra_vision::render::pallets::{fixture_frames, SetSpec};
+use serra_vision::render::pallets::{fixture_frames, SetSpec, Style};
 
 use super::input_error;
 
@@ -58,6 +60,10 @@ pub struct GenerateArgs {
     /// Write lossless PNG images instead of JPEG.
     #[arg(long)]
     pub png: bool,
+    /// The look: `standard` (the committed fixtures') or `holdout` (white,
+    /// grey and blue pots, plain rounder leaves, other lamps).
+    #[arg(long, default_value = "standard")]
+    pub style: String,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -77,6 +83,8 @@ fn generate(a: GenerateArgs) -> anyhow::Result<ExitCode> {
             a.width, a.height
         )));
     }
+    let style = Style::from_name(&a.style)
+        .ok_or_else(|| input_error(format!("--style {}: expected standard or holdout", a.style)))?;
     if a.count == 0 {
         return Err(input_error("--count must be at least 1"));
     }
@@ -111,6 +119,7 @@ fn generate(a: GenerateArgs) -> anyhow::Result<ExitCode> {
         robot,
         scenario,
         png: a.png,
+        style,
     };
     let bar = if a.quiet {
         ProgressBar::hidden()

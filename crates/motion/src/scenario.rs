@@ -60,6 +60,25 @@ pub enum PotColour {
     Terracotta,
     /// Green plastic.
     Green,
+    /// White plastic.
+    White,
+    /// Light grey plastic.
+    Grey,
+    /// Blue plastic.
+    Blue,
+}
+
+/// How a plant's leaves look, for the renderer.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LeafLook {
+    /// Heart-shaped leaves with a deep basal sinus, dark green with silver
+    /// marbling: the usual cyclamen.
+    #[default]
+    Marbled,
+    /// Rounder leaves with a shallow sinus, plain yellow-green with little
+    /// marbling: other cultivars, and a look the detector was not tuned on.
+    Plain,
 }
 
 /// Colour of the flowers, for the renderer.
@@ -91,6 +110,9 @@ pub struct Plant {
     pub flower_colour: FlowerColour,
     /// Seed of this plant's appearance (leaf angles, marbling) for the renderer.
     pub seed: u64,
+    /// How the leaves look (renderer only).
+    #[serde(default)]
+    pub leaf_look: LeafLook,
 }
 
 /// A pot on a pallet, with or without a plant.
@@ -214,6 +236,7 @@ impl Scenario {
                             _ => FlowerColour::White,
                         },
                         seed: rng.gen(),
+                        leaf_look: LeafLook::Marbled,
                     });
                     pots.push(Pot {
                         id: format!("P{}-{:02}", p + 1, k),

@@ -455,6 +455,7 @@ mod tests {
             robot: RobotModel::nominal(),
             scenario: None,
             png: false,
+            style: Default::default(),
         };
         for i in 0..2 {
             for f in fixture_frames(&spec, i).unwrap() {

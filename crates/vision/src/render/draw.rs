@@ -447,6 +447,8 @@ impl<'a> Canvas<'a> {
             PotColour::Black => (0.30f32, 40, 0.04f32),
             PotColour::Green => (0.22, 30, 0.05),
             PotColour::Terracotta => (0.03, 6, 0.16),
+            PotColour::White | PotColour::Blue => (0.25, 30, 0.04),
+            PotColour::Grey => (0.18, 20, 0.06),
         };
         let Some(outer) = self.project_ring(&self.circle(pot.rim_centre, pot.rim_r, 72)) else {
             return;

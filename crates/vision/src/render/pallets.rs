@@ -5,14 +5,20 @@
 //! (large canopies that touch and overlap their neighbours), `sparse`
 //! (young plants, gaps, empty pots), `staggered` (small pots in offset
 //! rows) and `mixed` (any size, jittered positions, many empty pots).
+//!
+//! Two looks ([`Style`]): the standard one the detector was developed on,
+//! and a held-out one (other pots, leaves and light) for judging it on
+//! what it was not tuned on.
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use serra_motion::scenario::{Conveyor, FlowerColour, Pallet, Plant, Pot, PotColour, Scenario};
+use serra_motion::scenario::{
+    Conveyor, FlowerColour, LeafLook, Pallet, Plant, Pot, PotColour, Scenario,
+};
 use serra_motion::RobotModel;
 
 use super::noise::sub_seed;
-use super::{post, render, sample_conditions, RenderError, RenderRequest};
+use super::{post, render, sample_conditions, Conditions, RenderError, RenderRequest};
 use crate::camera_model::CameraModel;
 use crate::ground_truth::GroundTruth;
 
@@ -35,8 +41,81 @@ struct Ranges {
     jitter: f64,
 }
 
+/// The look of a generated set.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum Style {
+    /// Black, terracotta and green pots; heart-shaped, silver-marbled
+    /// leaves; the lamps of [`sample_conditions`]. The committed fixtures.
+    #[default]
+    Standard,
+    /// Held out: white, grey, blue and black pots; plain, rounder,
+    /// yellow-green leaves ([`LeafLook::Plain`]) on two plants in three;
+    /// other lamps (orange sodium, purple LED, blue-white) and a wider
+    /// range of brightness. The detector was not tuned on any of it.
+    Holdout,
+}
+
+impl Style {
+    /// The style named `standard` or `holdout`.
+    pub fn from_name(name: &str) -> Option<Style> {
+        match name {
+            "standard" => Some(Style::Standard),
+            "holdout" => Some(Style::Holdout),
+            _ => None,
+        }
+    }
+
+    fn pot_colour(self, rng: &mut ChaCha8Rng) -> PotColour {
+        match (self, rng.gen_range(0..3)) {
+            (Style::Standard, 0) => PotColour::Black,
+            (Style::Standard, 1) => PotColour::Terracotta,
+            (Style::Standard, _) => PotColour::Green,
+            (Style::Holdout, k) => match (k, rng.gen_bool(0.5)) {
+                (0, _) => PotColour::White,
+                (1, _) => PotColour::Grey,
+                (_, true) => PotColour::Blue,
+                (_, false) => PotColour::Black,
+            },
+        }
+    }
+
+    fn leaf_look(self, rng: &mut ChaCha8Rng) -> LeafLook {
+        match self {
+            Style::Standard => LeafLook::Marbled,
+            Style::Holdout if rng.gen_bool(2.0 / 3.0) => LeafLook::Plain,
+            Style::Holdout => LeafLook::Marbled,
+        }
+    }
+
+    /// The light of one frame.
+    pub fn conditions(self, rng: &mut ChaCha8Rng) -> Conditions {
+        let mut c = sample_conditions(rng);
+        if self == Style::Holdout {
+            let cast = match rng.gen_range(0..4) {
+                0 => [1.16, 1.0, 0.78], // orange (high-pressure sodium)
+                1 => [1.1, 0.9, 1.16],  // purple (red and blue grow LEDs)
+                2 => [0.9, 0.98, 1.15], // blue-white (cold LEDs)
+                _ => [1.0, 1.0, 1.0],
+            };
+            c.colour_cast = cast;
+            c.light = rng.gen_range(0.5..1.45);
+        }
+        c
+    }
+}
+
 /// A one-pallet scenario with the given layout (`LAYOUTS`), id `id`.
 pub fn generate_pallet(rng: &mut ChaCha8Rng, id: &str, layout: &str) -> Scenario {
+    generate_styled_pallet(rng, id, layout, Style::Standard)
+}
+
+/// As [`generate_pallet`], in a [`Style`].
+pub fn generate_styled_pallet(
+    rng: &mut ChaCha8Rng,
+    id: &str,
+    layout: &str,
+    style: Style,
+) -> Scenario {
     let r = match layout {
         "dense" => Ranges {
             rim: (63.0, 76.0),
@@ -121,11 +200,7 @@ pub fn generate_pallet(rng: &mut ChaCha8Rng, id: &str, layout: &str) -> Scenario
         if rng.gen_bool(r.missing) {
             continue;
         }
-        let colour = match rng.gen_range(0..3) {
-            0 => PotColour::Black,
-            1 => PotColour::Terracotta,
-            _ => PotColour::Green,
-        };
+        let colour = style.pot_colour(rng);
         let empty = rng.gen_bool(r.empty);
         let plant = (!empty).then(|| Plant {
             canopy_radius_mm: mm(rng.gen_range(r.canopy.0..r.canopy.1)),
@@ -139,6 +214,7 @@ pub fn generate_pallet(rng: &mut ChaCha8Rng, id: &str, layout: &str) -> Scenario
                 _ => FlowerColour::White,
             },
             seed: rng.gen(),
+            leaf_look: style.leaf_look(rng),
         });
         pots.push(Pot {
             id: format!("{id}-{:02}", k + 1),
@@ -185,6 +261,8 @@ pub struct SetSpec {
     pub scenario: Option<Scenario>,
     /// Write lossless PNG instead of JPEG.
     pub png: bool,
+    /// The look of generated pallets and of the light.
+    pub style: Style,
 }
 
 /// One file of a fixture set: a JPEG and its ground truth.
@@ -219,7 +297,7 @@ pub fn fixture_frames(spec: &SetSpec, i: u64) -> Result<Vec<FixtureFrame>, Rende
             let layout = LAYOUTS[rng.gen_range(0..LAYOUTS.len())];
             let id = format!("F{i:03}");
             (
-                generate_pallet(&mut rng, &id, layout),
+                generate_styled_pallet(&mut rng, &id, layout, spec.style),
                 0,
                 layout.to_string(),
             )
@@ -240,7 +318,7 @@ pub fn fixture_frames(spec: &SetSpec, i: u64) -> Result<Vec<FixtureFrame>, Rende
         Some(u) => u,
         None => camera.survey_commands(&spec.robot, cy, cz)?,
     };
-    let mut conditions = sample_conditions(&mut rng);
+    let mut conditions = spec.style.conditions(&mut rng);
     if spec.png {
         conditions.jpeg_quality = None;
     }
@@ -291,4 +369,68 @@ pub fn fixture_frames(spec: &SetSpec, i: u64) -> Result<Vec<FixtureFrame>, Rende
         });
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn colours_and_looks(style: Style) -> (Vec<PotColour>, Vec<LeafLook>) {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let mut colours = Vec::new();
+        let mut looks = Vec::new();
+        for layout in LAYOUTS {
+            let s = generate_styled_pallet(&mut rng, "T", layout, style);
+            for pot in &s.pallets[0].pots {
+                colours.push(pot.colour);
+                looks.extend(pot.plant.as_ref().map(|p| p.leaf_look));
+            }
+        }
+        (colours, looks)
+    }
+
+    #[test]
+    fn styles_draw_their_own_pots_and_leaves() {
+        let (c, l) = colours_and_looks(Style::Standard);
+        assert!(c.iter().all(|c| matches!(
+            c,
+            PotColour::Black | PotColour::Terracotta | PotColour::Green
+        )));
+        assert!(l.iter().all(|l| *l == LeafLook::Marbled));
+        let (c, l) = colours_and_looks(Style::Holdout);
+        assert!(c
+            .iter()
+            .all(|c| !matches!(c, PotColour::Terracotta | PotColour::Green)));
+        for want in [PotColour::White, PotColour::Grey, PotColour::Blue] {
+            assert!(c.contains(&want), "{want:?} never drawn");
+        }
+        let plain = l.iter().filter(|l| **l == LeafLook::Plain).count();
+        assert!(
+            plain * 2 > l.len() && plain < l.len(),
+            "{plain} of {}",
+            l.len()
+        );
+        assert_eq!(Style::from_name("holdout"), Some(Style::Holdout));
+        assert_eq!(Style::from_name("standard"), Some(Style::Standard));
+        assert_eq!(Style::from_name("Holdout"), None);
+    }
+
+    #[test]
+    fn the_standard_style_is_the_plain_generator() {
+        let a = generate_pallet(&mut ChaCha8Rng::seed_from_u64(5), "T", "dense");
+        let b = generate_styled_pallet(
+            &mut ChaCha8Rng::seed_from_u64(5),
+            "T",
+            "dense",
+            Style::Standard,
+        );
+        assert_eq!(a, b);
+        let c = generate_styled_pallet(
+            &mut ChaCha8Rng::seed_from_u64(5),
+            "T",
+            "dense",
+            Style::Holdout,
+        );
+        assert_ne!(a, c);
+    }
 }

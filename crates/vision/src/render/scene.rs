@@ -6,7 +6,7 @@
 use nalgebra::Vector3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use serra_motion::scenario::{FlowerColour, Plant, PotColour, Scenario};
+use serra_motion::scenario::{FlowerColour, LeafLook, Plant, PotColour, Scenario};
 
 use super::noise::str_seed;
 use crate::camera_model::Ray;
@@ -274,6 +274,9 @@ fn tone_for(colour: PotColour, rng: &mut ChaCha8Rng) -> [f32; 3] {
         }
         PotColour::Terracotta => [j(rng, 0.66, 0.08), j(rng, 0.33, 0.12), j(rng, 0.19, 0.15)],
         PotColour::Green => [j(rng, 0.12, 0.2), j(rng, 0.38, 0.12), j(rng, 0.17, 0.2)],
+        PotColour::White => [j(rng, 0.84, 0.03), j(rng, 0.84, 0.03), j(rng, 0.82, 0.03)],
+        PotColour::Grey => [j(rng, 0.45, 0.04), j(rng, 0.46, 0.04), j(rng, 0.48, 0.04)],
+        PotColour::Blue => [j(rng, 0.10, 0.15), j(rng, 0.22, 0.1), j(rng, 0.52, 0.08)],
     }
 }
 
@@ -311,16 +314,26 @@ fn grow(
     let n = plant.leaves.max(1) as usize;
     let az0 = rng.gen_range(0.0..std::f64::consts::TAU);
     // Plant-wide look: green, marbling.
-    let base_green = [
-        rng.gen_range(0.07f32..0.16),
-        rng.gen_range(0.22f32..0.34),
-        rng.gen_range(0.08f32..0.16),
-    ];
-    let marbling = if rng.gen_bool(0.15) {
+    let plain = plant.leaf_look == LeafLook::Plain;
+    let base_green = if plain {
+        [
+            rng.gen_range(0.16f32..0.26),
+            rng.gen_range(0.34f32..0.48),
+            rng.gen_range(0.06f32..0.12),
+        ]
+    } else {
+        [
+            rng.gen_range(0.07f32..0.16),
+            rng.gen_range(0.22f32..0.34),
+            rng.gen_range(0.08f32..0.16),
+        ]
+    };
+    let marbling = if rng.gen_bool(if plain { 0.85 } else { 0.15 }) {
         rng.gen_range(0.0f32..0.2)
     } else {
         rng.gen_range(0.35f32..1.0)
     };
+    let notch = if plain { 0.05..0.15 } else { 0.28..0.45 };
     // The canopy's centre may lean away from the pot centre.
     let lean =
         horizontal(rng.gen_range(0.0..std::f64::consts::TAU)) * rng.gen_range(0.0..0.08 * rc);
@@ -359,7 +372,7 @@ fn grow(
             n: nrm,
             half_len,
             half_wid,
-            notch: rng.gen_range(0.28..0.45),
+            notch: rng.gen_range(notch.clone()),
             tip: rng.gen_range(0.0..0.18),
             teeth: rng.gen_range(0.0..0.035),
             teeth_phase: rng.gen_range(0.0..std::f64::consts::TAU),
