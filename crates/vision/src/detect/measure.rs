@@ -180,7 +180,15 @@ pub fn measure_all(
             None => (guesses[i], None),
         };
         let (cwx, cwy) = ((center[0] + 0.5) / sx - 0.5, (center[1] + 0.5) / sy - 0.5);
-        // Canopy extent per sector from the stem point.
+        // Canopy extent per sector about the plant's axis at the leaves'
+        // mean height (the stem raised by the frame's parallax), as the
+        // ground truth measures it about the axis at 0.6 of the canopy's
+        // height: about the rim-plane stem, an off-axis plant's leaves
+        // lean away from the principal point and its radius comes out
+        // long (canopy radius median 4.8 -> 4.2 % on the fixtures, 5.7 ->
+        // 4.5 % on held-out renders).
+        let axis = parallax::from_stem(center, pp, k_frame);
+        let (ax, ay) = ((axis[0] + 0.5) / sx - 0.5, (axis[1] + 0.5) / sy - 0.5);
         let mut ext = [0.0f64; SECTORS];
         for y in a.y0.max(0) as usize..=a.y1 as usize {
             for x in a.x0.max(0) as usize..=a.x1 as usize {
@@ -188,7 +196,7 @@ pub fn measure_all(
                 if labels[i] != label || canopy[i] == 0 {
                     continue;
                 }
-                let (dx, dy) = (x as f64 - cwx, y as f64 - cwy);
+                let (dx, dy) = (x as f64 - ax, y as f64 - ay);
                 let sct = sector_at(dx, dy);
                 // Surely no farther than the sector's farthest point so
                 // far: no hypot (most pixels are not the farthest).

@@ -54,6 +54,13 @@ pub fn toward_stem(c: [f64; 2], pp: [f64; 2], k: f64) -> [f64; 2] {
     [pp[0] + (c[0] - pp[0]) * f, pp[1] + (c[1] - pp[1]) * f]
 }
 
+/// Where a point above stem `s` at parallax `k` about `pp` is imaged: the
+/// inverse of [`toward_stem`].
+pub fn from_stem(s: [f64; 2], pp: [f64; 2], k: f64) -> [f64; 2] {
+    let f = 1.0 + k;
+    [pp[0] + (s[0] - pp[0]) * f, pp[1] + (s[1] - pp[1]) * f]
+}
+
 /// One plant's parallax from its canopy centre `c` and its fitted stem `s`:
 /// the least-squares `k` of `c - s = k (s - pp)`, or `None` when the stem is
 /// too close to the principal point (`min_radial` px) for `k` to be seen.
@@ -120,13 +127,15 @@ mod tests {
     }
 
     proptest! {
-        /// Magnifying a stem by (1 + k) about pp and correcting returns it,
-        /// and the sample recovers k.
+        /// Magnifying a stem by (1 + k) about pp ([`from_stem`]) and
+        /// correcting returns it, and the sample recovers k.
         #[test]
         fn round_trip(sx in -500.0f64..1500.0, sy in -500.0f64..1500.0,
                       px in 0.0f64..1000.0, py in 0.0f64..1000.0, k in 0.0f64..0.5) {
             let (s, pp) = ([sx, sy], [px, py]);
             let c = [pp[0] + (1.0 + k) * (s[0] - pp[0]), pp[1] + (1.0 + k) * (s[1] - pp[1])];
+            let up = from_stem(s, pp, k);
+            prop_assert!((up[0] - c[0]).abs() < 1e-9 && (up[1] - c[1]).abs() < 1e-9);
             let back = toward_stem(c, pp, k);
             prop_assert!((back[0] - s[0]).abs() < 1e-6 && (back[1] - s[1]).abs() < 1e-6);
             if let Some(kk) = sample(c, s, pp, 20.0) {
