@@ -57,8 +57,32 @@ pub fn disc(r: i32) -> Result<Mat, DetectError> {
     )?)
 }
 
-/// Morphological operation with an elliptical element.
+/// Radius from which [`morph`] takes [`disc_morph`] for binary masks: its
+/// cost grows with the radius, OpenCV's with the element's area (at
+/// 320 x 240, radius 14: 0.5 ms for OpenCV's dilation, about 0.15 for this
+/// one; below radius 8 OpenCV's is the faster).
+const DISC_MORPH_MIN_RADIUS: i32 = 8;
+
+/// Morphological operation with an elliptical element (zero outside the
+/// frame). Binary masks (0 and 255) with a large element take
+/// [`disc_morph`], the same result as OpenCV's; other images OpenCV's.
 pub fn morph(src: &Mat, op: i32, r: i32) -> Result<Mat, DetectError> {
+    if let Some(out) = match op {
+        _ if r < DISC_MORPH_MIN_RADIUS => None,
+        imgproc::MORPH_DILATE => disc_morph(src, r, false)?,
+        imgproc::MORPH_ERODE => disc_morph(src, r, true)?,
+        imgproc::MORPH_OPEN => match disc_morph(src, r, true)? {
+            Some(e) => disc_morph(&e, r, false)?,
+            None => None,
+        },
+        imgproc::MORPH_CLOSE => match disc_morph(src, r, false)? {
+            Some(d) => disc_morph(&d, r, true)?,
+            None => None,
+        },
+        _ => None,
+    } {
+        return Ok(out);
+    }
     let mut out = Mat::default();
     imgproc::morphology_ex(
         src,
@@ -71,6 +95,91 @@ pub fn morph(src: &Mat, op: i32, r: i32) -> Result<Mat, DetectError> {
         Scalar::all(0.0),
     )?;
     Ok(out)
+}
+
+/// Dilation (or erosion) of a binary 8-bit mask (0 and 255) by the
+/// elliptical element [`disc`] of radius `r`, zero outside the frame, as
+/// OpenCV's `dilate` (`erode`) with a constant zero border computes it;
+/// `None` (nothing done) for another image or element.
+///
+/// Each row of the element is a run of half-width `k(dy)` around the
+/// centre, so a pixel is set by the dilation when some row `y + dy` has a
+/// set pixel within `k(dy)` of its column: from each row's distances to
+/// its nearest set pixel (two passes), the test is a comparison per pixel
+/// and element row, vectorised. Erosion is the dilation of the complement
+/// (outside the frame, zero, is in the complement).
+pub fn disc_morph(src: &Mat, r: i32, erode: bool) -> Result<Option<Mat>, DetectError> {
+    let (w, h) = (src.cols().max(0) as usize, src.rows().max(0) as usize);
+    if src.typ() != CV_8U || !src.is_continuous() || w == 0 || h == 0 || w > 1 << 20 {
+        return Ok(None);
+    }
+    let data = src.data_bytes()?;
+    if data.iter().any(|v| *v != 0 && *v != 255) {
+        return Ok(None);
+    }
+    // The element's rows: half-widths, centred runs (else OpenCV's way).
+    let k = disc(r)?;
+    let (kw, kh) = (k.cols().max(0) as usize, k.rows().max(0) as usize);
+    if kw % 2 == 0 || kh % 2 == 0 {
+        return Ok(None);
+    }
+    let (cx, cy) = (kw / 2, kh / 2);
+    let kb = k.data_bytes()?;
+    let mut half: Vec<Option<u8>> = Vec::with_capacity(kh);
+    for row in kb.chunks_exact(kw) {
+        let set: Vec<usize> = (0..kw).filter(|&x| row[x] != 0).collect();
+        half.push(match (set.first(), set.last()) {
+            (Some(&a), Some(&b)) if b - a + 1 == set.len() && cx - a == b - cx && b - cx < 255 => {
+                Some((b - cx) as u8)
+            }
+            (None, None) => None,
+            _ => return Ok(None),
+        });
+    }
+    // Per row, each pixel's distance (capped at 255) to the nearest pixel
+    // of the set being dilated: the mask's, or its complement's (with the
+    // outside of the frame, at distance 0 before the first pixel).
+    let on = |v: u8| (v != 0) != erode;
+    let mut dist = vec![0u8; w * h];
+    for (src_row, d) in data.chunks_exact(w).zip(dist.chunks_exact_mut(w)) {
+        let mut run: u32 = if erode { 0 } else { 255 };
+        for (v, o) in src_row.iter().zip(d.iter_mut()) {
+            run = if on(*v) { 0 } else { (run + 1).min(255) };
+            *o = run as u8;
+        }
+        let mut run: u32 = if erode { 0 } else { 255 };
+        for (v, o) in src_row.iter().zip(d.iter_mut()).rev() {
+            run = if on(*v) { 0 } else { (run + 1).min(255) };
+            *o = (*o).min(run as u8);
+        }
+    }
+    let mut out = Mat::new_rows_cols_with_default(h as i32, w as i32, CV_8U, Scalar::all(0.0))?;
+    let ob = out.data_bytes_mut()?;
+    let mut hit = vec![0u8; w];
+    for y in 0..h {
+        hit.fill(0);
+        for (ky, k) in half.iter().enumerate() {
+            let Some(k) = *k else { continue };
+            let yy = y as isize + ky as isize - cy as isize;
+            if yy < 0 || yy >= h as isize {
+                // Outside the frame: in the complement, everywhere.
+                if erode {
+                    hit.fill(1);
+                }
+                continue;
+            }
+            let d = &dist[yy as usize * w..(yy as usize + 1) * w];
+            for (a, v) in hit.iter_mut().zip(d) {
+                *a |= u8::from(*v <= k);
+            }
+        }
+        let want = u8::from(!erode);
+        for (o, a) in ob[y * w..(y + 1) * w].iter_mut().zip(&hit) {
+            // Dilation: set where hit; erosion: cleared where hit.
+            *o = if (*a != 0) == (want != 0) { 255 } else { 0 };
+        }
+    }
+    Ok(Some(out))
 }
 
 /// The excess-green image (8-bit, see [`exg_to_u8`]) of a BGR frame; dark
@@ -398,6 +507,56 @@ pub fn estimate_pot_radius(m: &Masks) -> Result<Option<f64>, DetectError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn disc_morphology_is_opencvs() {
+        for (w, h) in [(1, 1), (7, 3), (40, 31), (97, 64), (320, 240)] {
+            for density in [0.02, 0.3, 0.7, 0.97] {
+                let mut noise =
+                    Mat::new_rows_cols_with_default(h, w, CV_32F, Scalar::all(0.0)).unwrap();
+                core::randu(&mut noise, &Scalar::all(0.0), &Scalar::all(1.0)).unwrap();
+                let mut m = Mat::default();
+                imgproc::threshold(&noise, &mut m, 1.0 - density, 255.0, imgproc::THRESH_BINARY)
+                    .unwrap();
+                let mut m8 = Mat::default();
+                m.convert_to(&mut m8, CV_8U, 1.0, 0.0).unwrap();
+                for r in [1, 2, 3, 5, 6, 8, 14, 20] {
+                    for op in [
+                        imgproc::MORPH_DILATE,
+                        imgproc::MORPH_ERODE,
+                        imgproc::MORPH_OPEN,
+                        imgproc::MORPH_CLOSE,
+                    ] {
+                        let ours = match op {
+                            imgproc::MORPH_DILATE => disc_morph(&m8, r, false).unwrap().unwrap(),
+                            imgproc::MORPH_ERODE => disc_morph(&m8, r, true).unwrap().unwrap(),
+                            _ => morph(&m8, op, r).unwrap(),
+                        };
+                        let mut cv = Mat::default();
+                        imgproc::morphology_ex(
+                            &m8,
+                            &mut cv,
+                            op,
+                            &disc(r).unwrap(),
+                            Point::new(-1, -1),
+                            1,
+                            core::BORDER_CONSTANT,
+                            Scalar::all(0.0),
+                        )
+                        .unwrap();
+                        assert_eq!(
+                            ours.data_bytes().unwrap(),
+                            cv.data_bytes().unwrap(),
+                            "{w}x{h} density {density} r {r} op {op}"
+                        );
+                    }
+                }
+            }
+        }
+        // Not binary: OpenCV's own.
+        let grey = Mat::new_rows_cols_with_default(5, 5, CV_8U, Scalar::all(7.0)).unwrap();
+        assert!(disc_morph(&grey, 2, false).unwrap().is_none());
+    }
 
     #[test]
     fn chroma_bins_are_those_of_hypot() {

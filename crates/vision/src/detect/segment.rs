@@ -17,7 +17,7 @@ use opencv::core::{self, Mat, Point, Scalar, Size, CV_32F, CV_32S};
 use opencv::imgproc;
 use opencv::prelude::*;
 
-use super::masks::{disc, histogram_percentile, Masks};
+use super::masks::{histogram_percentile, morph, Masks};
 use super::pot::cmp_hypot;
 use super::{DetectError, DetectParams};
 
@@ -199,16 +199,7 @@ fn watershed(
 ) -> Result<Segmentation, DetectError> {
     let (w, h) = (m.canopy.cols(), m.canopy.rows());
     let mut markers = Mat::new_size_with_default(Size::new(w, h), CV_32S, Scalar::all(0.0))?;
-    let mut far = Mat::default();
-    imgproc::dilate(
-        &m.canopy,
-        &mut far,
-        &disc((0.5 * r).max(2.0) as i32)?,
-        Point::new(-1, -1),
-        1,
-        core::BORDER_CONSTANT,
-        Scalar::all(0.0),
-    )?;
+    let far = morph(&m.canopy, imgproc::MORPH_DILATE, (0.5 * r).max(2.0) as i32)?;
     {
         let far = far.data_bytes()?.to_vec();
         let mk = markers.data_typed_mut::<i32>()?;
@@ -249,37 +240,49 @@ fn watershed(
 /// Seeded watershed on the inverted density: labels grow from the markers
 /// through unlabelled pixels (0) in order of decreasing density, so two
 /// fronts meet at the saddle between their peaks. Background (1) stays.
+///
+/// The labels are flooded in a copy with a one-pixel frame of background,
+/// so that a pixel's four neighbours need no bounds tests nor its column a
+/// division (they were most of the flood's time); the order of the visits
+/// (left, right, up, down) and so the result are those of the plain grid.
 fn flood(markers: &mut Mat, density: &Mat, w: usize, h: usize) -> Result<(), DetectError> {
     let dens = density.data_typed::<f32>()?;
     let lab = markers.data_typed_mut::<i32>()?;
-    let mut queue = LevelQueue::new(FLOOD_LEVELS, w * h);
-    let key = |i: usize| (dens[i].clamp(0.0, 1.0) * (FLOOD_LEVELS - 1) as f32) as usize;
-    for (i, l) in lab.iter().enumerate().take(w * h) {
-        if *l >= 2 {
-            queue.push(key(i), i);
+    if dens.len() < w * h || lab.len() < w * h || w == 0 || h == 0 {
+        return Ok(());
+    }
+    let pw = w + 2;
+    let mut padded = vec![1i32; pw * (h + 2)];
+    let mut keys = vec![0u16; pw * (h + 2)];
+    for y in 0..h {
+        let (src, d) = (&lab[y * w..(y + 1) * w], &dens[y * w..(y + 1) * w]);
+        let row = (y + 1) * pw + 1;
+        padded[row..row + w].copy_from_slice(src);
+        for (k, v) in keys[row..row + w].iter_mut().zip(d) {
+            *k = (v.clamp(0.0, 1.0) * (FLOOD_LEVELS - 1) as f32) as u16;
+        }
+    }
+    let mut queue = LevelQueue::new(FLOOD_LEVELS, padded.len());
+    for y in 0..h {
+        let row = (y + 1) * pw + 1;
+        for i in row..row + w {
+            if padded[i] >= 2 {
+                queue.push(usize::from(keys[i]), i);
+            }
         }
     }
     while let Some(i) = queue.pop() {
-        let l = lab[i];
-        let (x, y) = (i % w, i / w);
-        let mut visit = |j: usize| {
-            if lab[j] == 0 {
-                lab[j] = l;
-                queue.push(key(j), j);
+        let l = padded[i];
+        for j in [i - 1, i + 1, i - pw, i + pw] {
+            if padded[j] == 0 {
+                padded[j] = l;
+                queue.push(usize::from(keys[j]), j);
             }
-        };
-        if x > 0 {
-            visit(i - 1);
         }
-        if x + 1 < w {
-            visit(i + 1);
-        }
-        if y > 0 {
-            visit(i - w);
-        }
-        if y + 1 < h {
-            visit(i + w);
-        }
+    }
+    for y in 0..h {
+        let row = (y + 1) * pw + 1;
+        lab[y * w..(y + 1) * w].copy_from_slice(&padded[row..row + w]);
     }
     Ok(())
 }
@@ -295,18 +298,21 @@ const FLOOD_LEVELS: usize = 4096;
 /// level is a list linked through one array, which costs no allocation per
 /// level (a deque per level was half the flood's time).
 struct LevelQueue {
-    head: Vec<usize>,
-    tail: Vec<usize>,
-    next: Vec<usize>,
+    head: Vec<u32>,
+    tail: Vec<u32>,
+    next: Vec<u32>,
     top: usize,
     len: usize,
 }
 
 /// The end of a level's list.
-const NONE: usize = usize::MAX;
+const NONE: u32 = u32::MAX;
 
 impl LevelQueue {
+    /// A queue of `n` levels for items below `capacity` (at most
+    /// `u32::MAX`: 32-bit links, half the memory the flood walks).
     fn new(n: usize, capacity: usize) -> Self {
+        assert!(capacity <= NONE as usize, "level queue capacity {capacity}");
         Self {
             head: vec![NONE; n.max(1)],
             tail: vec![NONE; n.max(1)],
@@ -320,10 +326,10 @@ impl LevelQueue {
         let level = level.min(self.head.len() - 1);
         self.next[item] = NONE;
         match self.tail[level] {
-            NONE => self.head[level] = item,
-            t => self.next[t] = item,
+            NONE => self.head[level] = item as u32,
+            t => self.next[t as usize] = item as u32,
         }
-        self.tail[level] = item;
+        self.tail[level] = item as u32;
         self.top = self.top.max(level);
         self.len += 1;
     }
@@ -335,12 +341,12 @@ impl LevelQueue {
         loop {
             let i = self.head[self.top];
             if i != NONE {
-                self.head[self.top] = self.next[i];
+                self.head[self.top] = self.next[i as usize];
                 if self.head[self.top] == NONE {
                     self.tail[self.top] = NONE;
                 }
                 self.len -= 1;
-                return Some(i);
+                return Some(i as usize);
             }
             self.top = self.top.checked_sub(1)?;
         }
