@@ -177,7 +177,25 @@ pub fn measure_all(
         let (ccx, ccy) = (a.sx / a.area, a.sy / a.area);
         let (center, pot_r) = match rims[i] {
             Some(c) => (c.center, Some(c.radius)),
-            None => (guesses[i], None),
+            None => {
+                // Half way to where the canopy's free boundary puts the
+                // stem: neither the frame's edge nor a neighbour's cut
+                // pulls that one, but a boundary shared with a merged
+                // neighbour does (alone it lost plants; half way moved the
+                // centre median 9.5 -> 8.4 mm on the fixtures, 10.4 -> 9.4
+                // on five other seeds and 7.6 -> 6.9 on five held-out
+                // ones, recall and precision within a plant).
+                let g = guesses[i];
+                let gw = ((g[0] + 0.5) / sx - 0.5, (g[1] + 0.5) / sy - 0.5);
+                let r0 = (a.area / std::f64::consts::PI).sqrt().max(r);
+                match free_arc_centre(labels, canopy, label, a, (w, h), (gw.0, gw.1, r0), r) {
+                    Some((cx, cy)) => {
+                        let q = parallax::toward_stem(to_full(cx, cy), pp, k_frame);
+                        ([0.5 * (q[0] + g[0]), 0.5 * (q[1] + g[1])], None)
+                    }
+                    None => (g, None),
+                }
+            }
         };
         let (cwx, cwy) = ((center[0] + 0.5) / sx - 0.5, (center[1] + 0.5) / sy - 0.5);
         // Canopy extent per sector about the plant's axis at the leaves'
@@ -238,6 +256,73 @@ pub fn measure_all(
         });
     }
     Ok(out)
+}
+
+/// The centre (working px) of the circle through a canopy's free boundary:
+/// its pixels against the background, away from the frame's edge and from
+/// other plants' regions, so that neither the edge nor a neighbour's cut
+/// pulls it. Kasa fits re-weighted with Tukey's biweight at 0.3 radii (a
+/// canopy's outline is lobed by its leaves), from `start` (u, v, radius);
+/// `r` is the pot radius. `None` when the free boundary spans fewer than
+/// three octants, or the circle is not 0.6-3 pot radii or lies more than
+/// one pot radius from `start`.
+fn free_arc_centre(
+    labels: &[i32],
+    canopy: &[u8],
+    label: i32,
+    a: &Acc,
+    (w, h): (usize, usize),
+    start: (f64, f64, f64),
+    r: f64,
+) -> Option<(f64, f64)> {
+    let mut pts = Vec::new();
+    let m = EDGE + 1;
+    for y in (a.y0.max(0) as usize).max(m)..=(a.y1 as usize).min(h.saturating_sub(m + 1)) {
+        for x in (a.x0.max(0) as usize).max(m)..=(a.x1 as usize).min(w.saturating_sub(m + 1)) {
+            let i = y * w + x;
+            if labels[i] != label || canopy[i] == 0 {
+                continue;
+            }
+            let nb = [i - 1, i + 1, i - w, i + w];
+            if nb.iter().any(|&j| canopy[j] == 0)
+                && nb.iter().all(|&j| canopy[j] == 0 || labels[j] == label)
+            {
+                pts.push((x as f64, y as f64));
+            }
+        }
+    }
+    if pts.len() < 12 {
+        return None;
+    }
+    let mut oct = [false; 8];
+    for p in &pts {
+        let ang = (p.1 - start.1)
+            .atan2(p.0 - start.0)
+            .rem_euclid(std::f64::consts::TAU);
+        oct[((ang / std::f64::consts::TAU * 8.0) as usize).min(7)] = true;
+    }
+    if oct.iter().filter(|o| **o).count() < 3 {
+        return None;
+    }
+    let mut c = start;
+    let mut wts = vec![1.0f64; pts.len()];
+    for _ in 0..6 {
+        let scale = 0.3 * c.2.max(r);
+        for (k, p) in pts.iter().enumerate() {
+            let res = ((p.0 - c.0).hypot(p.1 - c.1) - c.2) / scale;
+            wts[k] = if res.abs() < 1.0 {
+                (1.0 - res * res).powi(2)
+            } else {
+                0.0
+            };
+        }
+        c = pot::kasa(&pts, &wts)?;
+    }
+    let moved = (c.0 - start.0).hypot(c.1 - start.1);
+    if !(0.6 * r..=3.0 * r).contains(&c.2) || moved > r {
+        return None;
+    }
+    Some((c.0, c.1))
 }
 
 /// The canopy radius as the ground truth defines it: the mean over the
@@ -526,6 +611,75 @@ pub fn free_directions(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Labels and canopy of a disc (label 2) centred at `c` with radius
+    /// `rad` on a `w` x `h` grid, with a second disc (label 3) where given;
+    /// where they overlap the second one owns the pixels.
+    fn discs(
+        w: usize,
+        h: usize,
+        c: (f64, f64),
+        rad: f64,
+        other: Option<((f64, f64), f64)>,
+    ) -> (Vec<i32>, Vec<u8>, Acc) {
+        let mut labels = vec![1i32; w * h];
+        let mut canopy = vec![0u8; w * h];
+        let mut a = Acc {
+            x0: i32::MAX,
+            y0: i32::MAX,
+            x1: -1,
+            y1: -1,
+            ..Default::default()
+        };
+        for y in 0..h {
+            for x in 0..w {
+                let (fx, fy) = (x as f64, y as f64);
+                let i = y * w + x;
+                if let Some(((ox, oy), orad)) = other {
+                    if (fx - ox).hypot(fy - oy) <= orad {
+                        labels[i] = 3;
+                        canopy[i] = 255;
+                        continue;
+                    }
+                }
+                if (fx - c.0).hypot(fy - c.1) <= rad {
+                    labels[i] = 2;
+                    canopy[i] = 255;
+                    a.area += 1.0;
+                    a.x0 = a.x0.min(x as i32);
+                    a.y0 = a.y0.min(y as i32);
+                    a.x1 = a.x1.max(x as i32);
+                    a.y1 = a.y1.max(y as i32);
+                }
+            }
+        }
+        (labels, canopy, a)
+    }
+
+    #[test]
+    fn the_free_arc_ignores_the_frames_edge_and_a_neighbours_cut() {
+        let r = 14.0;
+        // Cut by the left edge: the centre lies 10 px inside the frame.
+        let (l, c, a) = discs(200, 150, (10.0, 70.0), 30.0, None);
+        let (cx, cy) = free_arc_centre(&l, &c, 2, &a, (200, 150), (20.0, 70.0, 25.0), r).unwrap();
+        assert!(
+            (cx - 10.0).abs() < 1.0 && (cy - 70.0).abs() < 1.0,
+            "{cx} {cy}"
+        );
+        // Cut by a neighbour on its right.
+        let (l, c, a) = discs(200, 150, (70.0, 70.0), 30.0, Some(((110.0, 70.0), 30.0)));
+        let (cx, cy) = free_arc_centre(&l, &c, 2, &a, (200, 150), (62.0, 70.0, 25.0), r).unwrap();
+        assert!(
+            (cx - 70.0).abs() < 1.0 && (cy - 70.0).abs() < 1.0,
+            "{cx} {cy}"
+        );
+        // Mostly outside the frame: too little arc to trust.
+        let (l, c, a) = discs(200, 150, (-24.0, 70.0), 30.0, None);
+        assert_eq!(
+            free_arc_centre(&l, &c, 2, &a, (200, 150), (2.0, 70.0, 20.0), r),
+            None
+        );
+    }
 
     #[test]
     fn the_arctangent_is_within_1e7() {

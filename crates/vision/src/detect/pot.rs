@@ -510,7 +510,7 @@ pub(super) fn cmp_hypot(dx: f64, dy: f64, r: f64) -> Option<Ordering> {
 }
 
 /// Weighted algebraic (Kasa) circle fit: `x^2 + y^2 + D x + E y + F = 0`.
-fn kasa(pts: &[(f64, f64)], w: &[f64]) -> Option<(f64, f64, f64)> {
+pub(crate) fn kasa(pts: &[(f64, f64)], w: &[f64]) -> Option<(f64, f64, f64)> {
     let (mut mx, mut my, mut sw) = (0.0, 0.0, 0.0);
     for (p, wk) in pts.iter().zip(w) {
         mx += wk * p.0;
