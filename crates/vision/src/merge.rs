@@ -168,11 +168,16 @@ pub fn merge(views: &[View], p: &MergeParams) -> PlantMap {
     }
     // A plant that one view saw, where another view held the same spot
     // well inside its frame and saw no plant near it, is that one view's
-    // mistake (a seed between four canopies, a shadow).
+    // mistake (a seed between four canopies, a shadow); so is one that one
+    // view saw with a canopy about half its rim's radius or less (a scrap
+    // of a neighbour's leaves over a rim-like edge at the survey's margin).
     let mut plants: Vec<MappedPlant> = clusters
         .iter()
         .zip(plants)
-        .filter_map(|(c, m)| confirmed(views, &obs, c, p).then_some(m))
+        .filter_map(|(c, m)| {
+            let scrap = single_view(&obs, c) && m.canopy_radius_mm < SCRAP_CANOPY * m.pot_radius_mm;
+            (confirmed(views, &obs, c, p) && !scrap).then_some(m)
+        })
         .collect();
     // Reading order: along the belt (y), then across it (z).
     plants.sort_by(|a: &MappedPlant, b| {
@@ -235,7 +240,7 @@ fn confirmed(views: &[View], obs: &[Obs], members: &[usize], p: &MergeParams) ->
     let Some(first) = members.first().map(|&i| &obs[i]) else {
         return false;
     };
-    if members.iter().any(|&i| obs[i].view != first.view) {
+    if !single_view(obs, members) {
         return true;
     }
     let at = Position::from_vector(first.at_rim);
@@ -266,6 +271,19 @@ fn confirmed(views: &[View], obs: &[Obs], members: &[usize], p: &MergeParams) ->
     }
     !covered
 }
+
+/// Whether every observation of a cluster comes from one view.
+fn single_view(obs: &[Obs], members: &[usize]) -> bool {
+    members
+        .first()
+        .is_none_or(|&f| members.iter().all(|&i| obs[i].view == obs[f].view))
+}
+
+/// A plant seen in one view with a canopy radius under this fraction of its
+/// rim's radius is a scrap of a neighbour's canopy, not a plant (the map
+/// floors canopies at half the rim's radius; the smallest rendered ones
+/// are 0.76 of it).
+const SCRAP_CANOPY: f64 = 0.55;
 
 /// How near (in gates) another view's plant must be to confirm a plant
 /// seen in one view only.
@@ -620,6 +638,27 @@ mod tests {
                 }
             })
             .collect()
+    }
+
+    #[test]
+    fn a_scrap_of_canopy_seen_once_is_no_plant() {
+        // One view of one plant, and beside it a small canopy over a
+        // rim-sized edge (a neighbour's leaves at the survey's margin).
+        let truth = [Position::new(-510.0, 0.0, 1000.0)];
+        let mut views = views_of(&truth, &[(0.0, 1000.0)], |_, _| [0.0, 0.0]);
+        let det = &mut views[0].detections.plants;
+        assert_eq!(det.len(), 1);
+        let mut scrap = det[0].clone();
+        scrap.center_px[0] += 350.0;
+        let rim_px = scrap.pot_radius_px.unwrap();
+        for (radius, kept) in [(0.3 * rim_px, 1), (0.8 * rim_px, 2)] {
+            let mut v = views.clone();
+            let mut s = scrap.clone();
+            s.canopy_radius_px = radius;
+            v[0].detections.plants.push(s);
+            let map = merge(&v, &MergeParams::default());
+            assert_eq!(map.plants.len(), kept, "canopy {radius} px: {map:?}");
+        }
     }
 
     #[test]
