@@ -183,8 +183,50 @@ pub fn disc_morph(src: &Mat, r: i32, erode: bool) -> Result<Option<Mat>, DetectE
 }
 
 /// The excess-green image (8-bit, see [`exg_to_u8`]) of a BGR frame; dark
-/// pixels are set to 0.
+/// pixels are set to 0. In one pass, as OpenCV's passes compute it: `(2G - R -
+/// B) / (R + G + B + 1)` in single precision (exact numerator and
+/// denominator, one rounded division), times [`EXG_ALPHA`] plus
+/// [`EXG_BETA`] with one rounding (OpenCV's vectorised conversion fuses the
+/// multiply-add; exact here in double precision, then rounded to single),
+/// rounded half to even and saturated; 0 where the sum is at most 44.
+/// Tested equal to the OpenCV passes over every colour (they took a fifth
+/// of the masks' time).
 pub fn excess_green(bgr: &Mat) -> Result<Mat, DetectError> {
+    if bgr.typ() != core::CV_8UC3 || !bgr.is_continuous() {
+        return excess_green_passes(bgr);
+    }
+    let mut out = Mat::new_rows_cols_with_default(bgr.rows(), bgr.cols(), CV_8U, Scalar::all(0.0))?;
+    for (px, o) in bgr.data_bytes()?.chunks_exact(3).zip(out.data_bytes_mut()?) {
+        *o = exg_byte(px[0], px[1], px[2]);
+    }
+    Ok(out)
+}
+
+/// One pixel of [`excess_green`].
+#[inline]
+fn exg_byte(b: u8, g: u8, r: u8) -> u8 {
+    let (b, g, r) = (i32::from(b), i32::from(g), i32::from(r));
+    let den = b + g + r + 1;
+    if den <= 45 {
+        return 0;
+    }
+    let e = (2 * g - r - b) as f32 / den as f32;
+    // e has 24 significant bits, EXG_ALPHA 8: the product and the sum are
+    // exact in double precision, so one rounding to single is the fused
+    // multiply-add's.
+    let v = (f64::from(e) * EXG_ALPHA + EXG_BETA) as f32;
+    // In [-136, 264]: round half to even by the 2^23 trick, then saturate.
+    let t = if v >= 0.0 {
+        (v + 8_388_608.0) - 8_388_608.0
+    } else {
+        (v - 8_388_608.0) + 8_388_608.0
+    };
+    t.clamp(0.0, 255.0) as u8
+}
+
+/// [`excess_green`] by OpenCV's passes: conversion to single precision, a
+/// channel transform, a division, a conversion to 8 bits.
+fn excess_green_passes(bgr: &Mat) -> Result<Mat, DetectError> {
     let mut f = Mat::default();
     bgr.convert_to(&mut f, CV_32F, 1.0, 0.0)?;
     // Two channels: 2G - R - B, and R + G + B + 1.
@@ -556,6 +598,34 @@ mod tests {
         // Not binary: OpenCV's own.
         let grey = Mat::new_rows_cols_with_default(5, 5, CV_8U, Scalar::all(7.0)).unwrap();
         assert!(disc_morph(&grey, 2, false).unwrap().is_none());
+    }
+
+    #[test]
+    fn fused_excess_green_is_opencvs_for_every_colour() {
+        let mut all =
+            Mat::new_rows_cols_with_default(4096, 4096, core::CV_8UC3, Scalar::all(0.0)).unwrap();
+        for (i, px) in all
+            .data_bytes_mut()
+            .unwrap()
+            .chunks_exact_mut(3)
+            .enumerate()
+        {
+            px[0] = i as u8;
+            px[1] = (i >> 8) as u8;
+            px[2] = (i >> 16) as u8;
+        }
+        let ours = excess_green(&all).unwrap();
+        let cv = excess_green_passes(&all).unwrap();
+        let (a, b) = (ours.data_bytes().unwrap(), cv.data_bytes().unwrap());
+        let bad: Vec<usize> = (0..a.len()).filter(|&i| a[i] != b[i]).take(5).collect();
+        let n = (0..a.len()).filter(|&i| a[i] != b[i]).count();
+        assert!(
+            bad.is_empty(),
+            "{n} differ, e.g. {:?}",
+            bad.iter()
+                .map(|&i| (i & 255, (i >> 8) & 255, i >> 16, a[i], b[i]))
+                .collect::<Vec<_>>()
+        );
     }
 
     #[test]
