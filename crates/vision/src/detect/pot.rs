@@ -398,13 +398,31 @@ fn vote(pts: &[(f64, f64, f64, f64)], guess: [f64; 2], r: f64) -> Option<([f64; 
             Some((t0.min(t1) - 2.0, t0.max(t1) + 2.0))
         }
     };
+    // Only cells within `reach + sqrt 2` of the accumulator's centre are
+    // ever read (the search disc and its 3 x 3 sums), and a vote lands in
+    // a cell within 0.71 of its centre: votes farther than `reach + 3`
+    // from the centre cannot count, so each ray is clipped to that disc
+    // (widened by 1 for the rounding), which spares the square's corners
+    // (a fifth of the votes).
+    let r_read = reach + 3.0;
     for &(u, v, g0, g1) in pts {
+        let (px, py) = (u - ox - reach, v - oy - reach);
+        let ss = g0 * g0 + g1 * g1;
+        let pq = px * px + py * py - r_read * r_read;
         for sgn in [-1.0, 1.0] {
             let (Some(ix), Some(iy)) = (inside(u - ox, sgn * g0), inside(v - oy, sgn * g1)) else {
                 continue;
             };
-            let lo = ix.0.max(iy.0).max(f64::from(rho0)).ceil() as i32;
-            let hi = ix.1.min(iy.1).min(f64::from(r_hi)).floor() as i32;
+            // |p + t s|^2 <= r_read^2 for t in [t0, t1], s = sgn g.
+            let b = sgn * (px * g0 + py * g1);
+            let disc = b * b - ss * pq;
+            if !(disc >= 0.0 && ss > 0.5) {
+                continue;
+            }
+            let sq = disc.sqrt();
+            let (t0, t1) = ((-b - sq) / ss - 1.0, (-b + sq) / ss + 1.0);
+            let lo = ix.0.max(iy.0).max(t0).max(f64::from(rho0)).ceil() as i32;
+            let hi = ix.1.min(iy.1).min(t1).min(f64::from(r_hi)).floor() as i32;
             // Along the ray the centre moves monotonically: once in the
             // accumulator and out again, it stays out. (No cell gets votes
             // from both senses of one point, so the sums add in the same
