@@ -162,11 +162,8 @@ pub fn measure_all(
     // parallax-corrected guess were right 57 times in 67, those beyond it
     // wrong 32 times in 35 unless half their circumference was edge.
     for (rim, g) in rims.iter_mut().zip(&guesses) {
-        if let Some(f) = rim {
-            let shift = (f.center[0] - g[0]).hypot(f.center[1] - g[1]);
-            if shift > RIM_SHIFT_TRUST * r_frame && f.support_frac < RIM_STRONG_SUPPORT {
-                *rim = None;
-            }
+        if rim.is_some_and(|f| !trusted(&f, *g, r_frame)) {
+            *rim = None;
         }
     }
     let mut out = Vec::new();
@@ -184,14 +181,22 @@ pub fn measure_all(
                 // neighbour does (alone it lost plants; half way moved the
                 // centre median 9.5 -> 8.4 mm on the fixtures, 10.4 -> 9.4
                 // on five other seeds and 7.6 -> 6.9 on five held-out
-                // ones, recall and precision within a plant).
+                // ones, recall and precision within a plant). From there
+                // the rim is looked for once more, under the same trust
+                // rule (centre median 8.4 -> 7.9, 9.4 -> 8.8, 6.9 -> 6.5).
                 let g = guesses[i];
                 let gw = ((g[0] + 0.5) / sx - 0.5, (g[1] + 0.5) / sy - 0.5);
                 let r0 = (a.area / std::f64::consts::PI).sqrt().max(r);
                 match free_arc_centre(labels, canopy, label, a, (w, h), (gw.0, gw.1, r0), r) {
                     Some((cx, cy)) => {
                         let q = parallax::toward_stem(to_full(cx, cy), pp, k_frame);
-                        ([0.5 * (q[0] + g[0]), 0.5 * (q[1] + g[1])], None)
+                        let b = [0.5 * (q[0] + g[0]), 0.5 * (q[1] + g[1])];
+                        match pot::refine_centre(edges, m, b, r_frame, (sx, sy))?
+                            .filter(|f| trusted(f, b, r_frame))
+                        {
+                            Some(f) => (f.center, Some(f.radius)),
+                            None => (b, None),
+                        }
                     }
                     None => (g, None),
                 }
@@ -256,6 +261,13 @@ pub fn measure_all(
         });
     }
     Ok(out)
+}
+
+/// Whether a rim fitted from `guess` is believed: near it (see
+/// [`RIM_SHIFT_TRUST`]), or with strong support.
+fn trusted(f: &pot::Rim, guess: [f64; 2], r_frame: f64) -> bool {
+    let shift = (f.center[0] - guess[0]).hypot(f.center[1] - guess[1]);
+    shift <= RIM_SHIFT_TRUST * r_frame || f.support_frac >= RIM_STRONG_SUPPORT
 }
 
 /// The centre (working px) of the circle through a canopy's free boundary:
