@@ -26,6 +26,7 @@
 //! pixel (pixel centres at +0.5), as the camera model and ground truth do.
 
 pub mod baseline;
+pub mod hidden;
 pub mod masks;
 pub mod measure;
 pub mod overlay;
@@ -399,11 +400,27 @@ impl Detector {
         self.edges.update(bgr, r_work * s)?;
         let edges = &self.edges;
         let t_edges = t0.elapsed();
-        let mut plants =
-            measure::measure_all(edges, &masks, &seg, r_work, s, (sx, sy), &self.params)?;
+        let circles = pot::rim_candidates(&self.small, r_work)?;
+        let mut plants = measure::measure_all(
+            edges,
+            &masks,
+            &seg,
+            &circles,
+            r_work,
+            (sx, sy),
+            &self.params,
+        )?;
         let t_measure = t0.elapsed();
         let centres: Vec<[f64; 2]> = plants.iter().map(|p| p.center_px).collect();
-        let empty_pots = pot::empty_pots(edges, &self.small, &masks, &centres, r_work, (sx, sy))?;
+        let empty_pots = pot::empty_pots(
+            edges,
+            &self.small,
+            &masks,
+            &circles,
+            &centres,
+            r_work,
+            (sx, sy),
+        )?;
         plants.sort_by(|a, b| {
             let row = |p: &PlantDetection| (p.center_px[1] / (2.0 * r_work * s)).round();
             row(a)

@@ -9,13 +9,13 @@ use opencv::prelude::*;
 
 use super::masks::Masks;
 use super::segment::Segmentation;
-use super::{parallax, pot};
+use super::{hidden, parallax, pot};
 use super::{DetectError, DetectParams, PlantDetection};
 
 /// Working pixels at the frame's edge where the mask's morphology (zero
 /// outside the frame) may have eaten the canopy: a region this close to the
 /// edge is cut by it.
-const EDGE: usize = 2;
+pub(crate) const EDGE: usize = 2;
 
 /// Rim fits farther than this many rim radii from the canopy's stem guess
 /// need [`RIM_STRONG_SUPPORT`].
@@ -39,17 +39,20 @@ struct Acc {
     border: bool,
 }
 
-/// Measure every seeded region. `r` is the pot radius (working px), `s` the
-/// mean working-to-full scale and `(sx, sy)` the per-axis scales.
+/// Measure every seeded region, then add the plants under a neighbour's
+/// canopy found from the rim candidates `circles` (see [`hidden`]). `r` is
+/// the pot radius (working px) and `(sx, sy)` the per-axis
+/// working-to-full scales.
 pub fn measure_all(
     edges: &pot::RimEdges,
     m: &Masks,
     seg: &Segmentation,
+    circles: &[(f64, f64, f64)],
     r: f64,
-    s: f64,
     (sx, sy): (f64, f64),
     p: &DetectParams,
 ) -> Result<Vec<PlantDetection>, DetectError> {
+    let s = 0.5 * (sx + sy);
     let (w, h) = (m.canopy.cols() as usize, m.canopy.rows() as usize);
     let labels = seg.labels.data_typed::<i32>()?;
     let canopy = m.canopy.data_bytes()?;
@@ -260,6 +263,18 @@ pub fn measure_all(
             clipped,
         });
     }
+    // Plants whose region went to a neighbour, found by their rim.
+    let frame = hidden::Frame {
+        edges,
+        masks: m,
+        r,
+        scale: (sx, sy),
+        pp,
+        k: k_frame,
+        params: p,
+    };
+    let found: Vec<[f64; 2]> = out.iter().map(|d| d.center_px).collect();
+    out.extend(hidden::under_canopy(&frame, circles, &found)?);
     Ok(out)
 }
 
@@ -340,7 +355,7 @@ fn free_arc_centre(
 /// The canopy radius as the ground truth defines it: the mean over the
 /// sectors of the farthest canopy point, empty sectors filled from their
 /// neighbours; `None` when every sector is empty.
-fn mean_extent(ext: &[f64; SECTORS]) -> Option<f64> {
+pub(crate) fn mean_extent(ext: &[f64; SECTORS]) -> Option<f64> {
     if ext.iter().all(|e| *e <= 0.0) {
         return None;
     }
@@ -367,7 +382,7 @@ fn sector_of(angle: f64) -> usize {
 /// 1e-4 sectors) the sector is the same; nearer them, at the origin and
 /// for non-finite input, the exact `atan2`. The arctangent was a tenth of
 /// the measures' time.
-fn sector_at(dx: f64, dy: f64) -> usize {
+pub(crate) fn sector_at(dx: f64, dy: f64) -> usize {
     use std::f64::consts::{FRAC_PI_2, PI, TAU};
     let (x, y) = (dx.abs(), dy.abs());
     let a = if y <= x {

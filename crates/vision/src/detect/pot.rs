@@ -175,7 +175,7 @@ pub fn refine_centre(
     fit_rim(edges, Some(m), guess, r, (sx, sy), 3)
 }
 
-fn fit_rim(
+pub(crate) fn fit_rim(
     im: &RimEdges,
     m: Option<&Masks>,
     guess_full: [f64; 2],
@@ -563,7 +563,13 @@ const MIN_SOIL_SHARE: f64 = 0.4;
 /// The share of the pixels in a disc of radius `rr` around `c` (working
 /// px) of a `w` x `h` grid for which `test(index)` holds; 0 for an empty
 /// disc.
-fn disc_share(w: usize, h: usize, c: (f64, f64), rr: f64, test: impl Fn(usize) -> bool) -> f64 {
+pub(crate) fn disc_share(
+    w: usize,
+    h: usize,
+    c: (f64, f64),
+    rr: f64,
+    test: impl Fn(usize) -> bool,
+) -> f64 {
     let (mut n, mut hit) = (0u32, 0u32);
     let (x0, x1) = (
         (c.0 - rr).floor().max(0.0) as usize,
@@ -599,17 +605,11 @@ fn is_soil(data: &[u8], i: usize) -> bool {
     r > g && g > b && r - b > 12
 }
 
-/// Empty pots: rims (Hough circles at working resolution, then the rim fit
-/// on the frame's rim edges) with almost no canopy in their inner part,
-/// soil in their middle and no plant nearby.
-pub fn empty_pots(
-    edges: &RimEdges,
-    small: &Mat,
-    m: &Masks,
-    plants_full: &[[f64; 2]],
-    r: f64,
-    (sx, sy): (f64, f64),
-) -> Result<Vec<EmptyPot>, DetectError> {
+/// Rim candidates: Hough circles (centre u, v and radius, working px) of
+/// 0.7-1.3 pot radii `r` in the working-resolution frame, at least 1.5 `r`
+/// apart. Computed once per frame for [`empty_pots`] and for the plants
+/// under a neighbour's canopy (see [`super::hidden`]).
+pub fn rim_candidates(small: &Mat, r: f64) -> Result<Vec<(f64, f64, f64)>, DetectError> {
     let mut grey = Mat::default();
     imgproc::cvt_color(small, &mut grey, imgproc::COLOR_BGR2GRAY, 0)?;
     let mut blur = Mat::default();
@@ -633,13 +633,30 @@ pub fn empty_pots(
         (0.7 * r) as i32,
         (1.3 * r).ceil() as i32,
     )?;
+    Ok(circles
+        .iter()
+        .map(|c| (f64::from(c[0]), f64::from(c[1]), f64::from(c[2])))
+        .collect())
+}
+
+/// Empty pots: rim candidates (see [`rim_candidates`]; then the rim fit
+/// on the frame's rim edges) with almost no canopy in their inner part,
+/// soil in their middle and no plant nearby.
+pub fn empty_pots(
+    edges: &RimEdges,
+    small: &Mat,
+    m: &Masks,
+    circles: &[(f64, f64, f64)],
+    plants_full: &[[f64; 2]],
+    r: f64,
+    (sx, sy): (f64, f64),
+) -> Result<Vec<EmptyPot>, DetectError> {
     let canopy = m.canopy.data_bytes()?;
     let colours = small.data_bytes()?;
     let (w, h) = (m.canopy.cols() as usize, m.canopy.rows() as usize);
     let s = 0.5 * (sx + sy);
     let mut out: Vec<EmptyPot> = Vec::new();
-    for c in circles.iter() {
-        let (cx, cy, cr) = (f64::from(c[0]), f64::from(c[1]), f64::from(c[2]));
+    for &(cx, cy, cr) in circles {
         // Canopy in the inner part of the rim (a green pot's own wall and
         // rim are outside it).
         if disc_share(w, h, (cx, cy), 0.7 * cr, |i| canopy[i] != 0) > 0.1 {

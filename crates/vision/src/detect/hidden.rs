@@ -1,0 +1,250 @@
+//! Plants under a neighbour's canopy, found by their rim.
+//!
+//! Where two canopies close over each other the density has one peak for
+//! both and the watershed gives them one region, so the hidden plant gets
+//! no seed; but its rim often still shows between the leaves (on the
+//! fixtures and ten other seeds, 28 % of the plants missed that way had at
+//! least 30 % of their rim in sight). A rim candidate (see
+//! [`pot::rim_candidates`]) with canopy over its middle, away from every
+//! plant found, whose rim fit is well supported, is such a plant. Its
+//! canopy is the part of the canopy mask nearer its stem than any other
+//! plant's, within [`REACH`] pot radii; its flowers are not counted and it
+//! has no outline of its own (it shares its region with the neighbour).
+
+use opencv::prelude::*;
+
+use super::masks::Masks;
+use super::measure::{self, SECTORS};
+use super::{parallax, pot, DetectError, DetectParams, PlantDetection};
+
+/// Octants of the rim a hidden plant's fit must cover (a rim found from a
+/// plant's own canopy needs 3).
+const MIN_OCTANTS: u32 = 5;
+/// Supporting edge points per pixel of circumference the fit needs.
+const MIN_SUPPORT: f64 = 0.3;
+/// Smallest canopy share of the inner half of the rim: a plant's crown
+/// covers its pot's middle, a neighbour's leaf over an empty pot seldom
+/// does.
+const MIN_INNER_CANOPY: f64 = 0.5;
+/// No plant found within this many pot radii of the rim.
+const SEPARATION: f64 = 1.3;
+/// How far (pot radii) a hidden plant's canopy may reach from its stem.
+pub const REACH: f64 = 2.2;
+
+/// Everything the measures of a frame's plants share.
+pub struct Frame<'a> {
+    /// The frame's rim edges.
+    pub edges: &'a pot::RimEdges,
+    /// The masks at working resolution.
+    pub masks: &'a Masks,
+    /// The pot radius (working px).
+    pub r: f64,
+    /// Working-to-full scale per axis.
+    pub scale: (f64, f64),
+    /// The principal point (full-res px, pixel centres at integers).
+    pub pp: [f64; 2],
+    /// The frame's canopy parallax.
+    pub k: f64,
+    /// The detector's parameters.
+    pub params: &'a DetectParams,
+}
+
+/// The plants whose rim shows under a neighbour's canopy, given the
+/// frame's rim candidates and the stems already found (full-res px).
+pub fn under_canopy(
+    f: &Frame<'_>,
+    circles: &[(f64, f64, f64)],
+    found: &[[f64; 2]],
+) -> Result<Vec<PlantDetection>, DetectError> {
+    let rims = search(f, circles, found)?;
+    let mut stems: Vec<[f64; 2]> = found.to_vec();
+    stems.extend(rims.iter().map(|rim| rim.center));
+    rims.iter()
+        .map(|rim| cell_measure(f, rim, &stems))
+        .collect()
+}
+
+fn search(
+    f: &Frame<'_>,
+    circles: &[(f64, f64, f64)],
+    found: &[[f64; 2]],
+) -> Result<Vec<pot::Rim>, DetectError> {
+    let m = f.masks;
+    let canopy = m.canopy.data_bytes()?;
+    let (w, h) = (m.canopy.cols() as usize, m.canopy.rows() as usize);
+    let (sx, sy) = f.scale;
+    let s = 0.5 * (sx + sy);
+    let covered = |c: (f64, f64), rr: f64| pot::disc_share(w, h, c, rr, |i| canopy[i] != 0);
+    let near = |q: [f64; 2], list: &[[f64; 2]], d: f64| {
+        list.iter().any(|p| (p[0] - q[0]).hypot(p[1] - q[1]) < d)
+    };
+    let mut out: Vec<pot::Rim> = Vec::new();
+    for &(cx, cy, cr) in circles {
+        if covered((cx, cy), 0.5 * cr) <= MIN_INNER_CANOPY {
+            continue;
+        }
+        let full = [(cx + 0.5) * sx - 0.5, (cy + 0.5) * sy - 0.5];
+        if near(full, found, SEPARATION * f.r * s) {
+            continue;
+        }
+        let Some(rim) = pot::fit_rim(f.edges, Some(m), full, f.r * s, (sx, sy), MIN_OCTANTS)?
+        else {
+            continue;
+        };
+        let mid = (
+            (rim.center[0] + 0.5) / sx - 0.5,
+            (rim.center[1] + 0.5) / sy - 0.5,
+        );
+        let taken: Vec<[f64; 2]> = out.iter().map(|o| o.center).collect();
+        if rim.support_frac < MIN_SUPPORT
+            || covered(mid, 0.5 * rim.radius / s) <= MIN_INNER_CANOPY
+            || near(rim.center, found, SEPARATION * f.r * s)
+            || near(rim.center, &taken, f.r * s)
+        {
+            continue;
+        }
+        out.push(rim);
+    }
+    Ok(out)
+}
+
+/// A hidden plant's measures from its canopy cell: the canopy pixels
+/// within [`REACH`] pot radii nearer its stem than any of `stems` (all the
+/// frame's plants, full-res px).
+fn cell_measure(
+    f: &Frame<'_>,
+    rim: &pot::Rim,
+    stems: &[[f64; 2]],
+) -> Result<PlantDetection, DetectError> {
+    let m = f.masks;
+    let canopy = m.canopy.data_bytes()?;
+    let (w, h) = (m.canopy.cols() as usize, m.canopy.rows() as usize);
+    let (sx, sy) = f.scale;
+    let s = 0.5 * (sx + sy);
+    let to_work = |q: [f64; 2]| ((q[0] + 0.5) / sx - 0.5, (q[1] + 0.5) / sy - 0.5);
+    let c = to_work(rim.center);
+    let others: Vec<(f64, f64)> = stems
+        .iter()
+        .map(|q| to_work(*q))
+        .filter(|o| (o.0 - c.0).hypot(o.1 - c.1) > 1e-6)
+        .collect();
+    let axis = to_work(parallax::from_stem(rim.center, f.pp, f.k));
+    let reach = REACH * f.r;
+    let (x0, x1) = (
+        (c.0 - reach).floor().max(0.0) as usize,
+        ((c.0 + reach).ceil().max(0.0) as usize).min(w.saturating_sub(1)),
+    );
+    let (y0, y1) = (
+        (c.1 - reach).floor().max(0.0) as usize,
+        ((c.1 + reach).ceil().max(0.0) as usize).min(h.saturating_sub(1)),
+    );
+    let (mut area, mut su, mut sv, mut border) = (0.0, 0.0, 0.0, false);
+    let mut ext = [0.0f64; SECTORS];
+    for y in y0..=y1 {
+        for x in x0..=x1 {
+            if canopy[y * w + x] == 0 {
+                continue;
+            }
+            let (fx, fy) = (x as f64, y as f64);
+            let d2 = (fx - c.0).powi(2) + (fy - c.1).powi(2);
+            if d2 > reach * reach
+                || others
+                    .iter()
+                    .any(|o| (fx - o.0).powi(2) + (fy - o.1).powi(2) < d2)
+            {
+                continue;
+            }
+            area += 1.0;
+            su += fx;
+            sv += fy;
+            border |= x <= measure::EDGE
+                || y <= measure::EDGE
+                || x + 1 + measure::EDGE >= w
+                || y + 1 + measure::EDGE >= h;
+            let (dx, dy) = (fx - axis.0, fy - axis.1);
+            let sct = measure::sector_at(dx, dy);
+            ext[sct] = ext[sct].max(dx.hypot(dy) + 0.5);
+        }
+    }
+    let rp = rim.radius / s;
+    let canopy_r = measure::mean_extent(&ext).unwrap_or(rp);
+    let centre = if area > 0.0 {
+        [(su / area + 0.5) * sx - 0.5, (sv / area + 0.5) * sy - 0.5]
+    } else {
+        rim.center
+    };
+    let fill = (area / (std::f64::consts::PI * f.r * f.r)).min(1.0);
+    let mut confidence = 0.45 + 0.35 * fill + 0.2;
+    if border {
+        confidence *= 0.8;
+    }
+    Ok(PlantDetection {
+        center_px: rim.center,
+        pot_radius_px: Some(rim.radius),
+        canopy_center_px: centre,
+        canopy_radius_px: canopy_r * s,
+        canopy_area_px: area * sx * sy,
+        outline: Vec::new(),
+        flowers: 0,
+        free_directions_deg: measure::free_directions(canopy, w, h, c, rp, f.params),
+        confidence: confidence.clamp(0.0, 1.0),
+        clipped: border,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::masks;
+    use super::super::synthetic::{frame, Drawn};
+    use super::*;
+
+    #[test]
+    fn a_rim_beside_a_large_canopy_is_a_plant_once() {
+        let big = Drawn {
+            c: (150, 150),
+            pot_r: 40,
+            canopy_r: 120,
+            leaves: 11,
+            flowers: 0,
+            phase: 0.3,
+        };
+        let small = Drawn {
+            c: (262, 150),
+            pot_r: 40,
+            canopy_r: 34,
+            leaves: 7,
+            flowers: 0,
+            phase: 0.0,
+        };
+        let img = frame(400, 300, &[big, small], &[]).unwrap();
+        let params = DetectParams {
+            pot_radius_px: Some(40.0),
+            ..Default::default()
+        };
+        let mut m = masks::compute(&img, &params).unwrap();
+        m.set_pot_radius(40.0).unwrap();
+        let mut edges = pot::RimEdges::default();
+        edges.update(&img, 40.0).unwrap();
+        let circles = pot::rim_candidates(&img, 40.0).unwrap();
+        let f = Frame {
+            edges: &edges,
+            masks: &m,
+            r: 40.0,
+            scale: (1.0, 1.0),
+            pp: [199.5, 149.5],
+            k: 0.0,
+            params: &params,
+        };
+        let got = under_canopy(&f, &circles, &[[150.0, 150.0]]).unwrap();
+        assert_eq!(got.len(), 1, "{got:?}");
+        let p = &got[0];
+        assert!(
+            (p.center_px[0] - 262.0).abs() < 2.0 && (p.center_px[1] - 150.0).abs() < 2.0,
+            "{p:?}"
+        );
+        assert!(p.pot_radius_px.is_some() && p.canopy_area_px > 0.0);
+        // Found already: not again.
+        let none = under_canopy(&f, &circles, &[[150.0, 150.0], [262.0, 150.0]]).unwrap();
+        assert!(none.is_empty(), "{none:?}");
+    }
+}
