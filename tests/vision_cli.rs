@@ -208,18 +208,18 @@ fn eval_refuses_a_missing_folder_and_scores_the_committed_fixtures() {
         assert!(s.get(k).is_some(), "summary lacks {k}");
     }
     // Regression floors a little under what the committed fixtures score
-    // (2026-12-15: recall 0.905, precision 0.944, centre median 9.5 mm,
-    // canopy radius 4.8 %; see docs/vision.md); the laser spot meets its
-    // target.
+    // (2026-12-15, end of day: recall 0.915, precision 0.935, centre
+    // median 7.7 mm, canopy radius 4.5 %; see docs/vision.md); the laser
+    // spot meets its target.
     assert!(s["laser_err_px"]["median"].as_f64().unwrap() <= 0.5, "{s}");
-    assert!(s["recall"].as_f64().unwrap() >= 0.89, "{s}");
-    assert!(s["precision"].as_f64().unwrap() >= 0.92, "{s}");
+    assert!(s["recall"].as_f64().unwrap() >= 0.905, "{s}");
+    assert!(s["precision"].as_f64().unwrap() >= 0.925, "{s}");
     assert!(
-        s["centre_err_mm"]["median"].as_f64().unwrap() <= 12.0,
+        s["centre_err_mm"]["median"].as_f64().unwrap() <= 9.0,
         "{s}"
     );
     assert!(
-        s["canopy_radius_err_pct"]["median"].as_f64().unwrap() <= 7.0,
+        s["canopy_radius_err_pct"]["median"].as_f64().unwrap() <= 5.5,
         "{s}"
     );
 }
@@ -254,7 +254,8 @@ fn eval_relights_the_fixtures_and_refuses_a_bad_relighting_by_name() {
 fn eval_holds_up_on_a_held_out_look() {
     // Pots, leaves and light the detector was not tuned on (white, grey
     // and blue pots, plain rounder leaves, other lamps): 12 views of seed
-    // 77 scored recall 0.947 and precision 0.982 (2026-12-15).
+    // 77 scored recall 0.947, precision 0.973 and centre median 4.1 mm
+    // (2026-12-15).
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().to_str().unwrap();
     serra_ok(&[
