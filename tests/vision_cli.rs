@@ -214,10 +214,7 @@ fn eval_refuses_a_missing_folder_and_scores_the_committed_fixtures() {
     assert!(s["laser_err_px"]["median"].as_f64().unwrap() <= 0.5, "{s}");
     assert!(s["recall"].as_f64().unwrap() >= 0.905, "{s}");
     assert!(s["precision"].as_f64().unwrap() >= 0.925, "{s}");
-    assert!(
-        s["centre_err_mm"]["median"].as_f64().unwrap() <= 9.0,
-        "{s}"
-    );
+    assert!(s["centre_err_mm"]["median"].as_f64().unwrap() <= 9.0, "{s}");
     assert!(
         s["canopy_radius_err_pct"]["median"].as_f64().unwrap() <= 5.5,
         "{s}"

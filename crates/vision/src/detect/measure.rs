@@ -39,6 +39,19 @@ struct Acc {
     border: bool,
 }
 
+impl Acc {
+    /// No pixel yet: an empty bounding box.
+    fn empty() -> Self {
+        Acc {
+            x0: i32::MAX,
+            y0: i32::MAX,
+            x1: -1,
+            y1: -1,
+            ..Default::default()
+        }
+    }
+}
+
 /// Measure every seeded region, then add the plants under a neighbour's
 /// canopy found from the rim candidates `circles` (see [`hidden`]). `r` is
 /// the pot radius (working px) and `(sx, sy)` the per-axis
@@ -57,16 +70,7 @@ pub fn measure_all(
     let labels = seg.labels.data_typed::<i32>()?;
     let canopy = m.canopy.data_bytes()?;
     let n = seg.seeds.len();
-    let mut acc = vec![
-        Acc {
-            x0: i32::MAX,
-            y0: i32::MAX,
-            x1: -1,
-            y1: -1,
-            ..Default::default()
-        };
-        n
-    ];
+    let mut acc = vec![Acc::empty(); n];
     for y in 0..h {
         for x in 0..w {
             let i = y * w + x;
@@ -334,15 +338,7 @@ fn free_arc_centre(
     let mut c = start;
     let mut wts = vec![1.0f64; pts.len()];
     for _ in 0..6 {
-        let scale = 0.3 * c.2.max(r);
-        for (k, p) in pts.iter().enumerate() {
-            let res = ((p.0 - c.0).hypot(p.1 - c.1) - c.2) / scale;
-            wts[k] = if res.abs() < 1.0 {
-                (1.0 - res * res).powi(2)
-            } else {
-                0.0
-            };
-        }
+        pot::biweights(&pts, c, 0.3 * c.2.max(r), &mut wts);
         c = pot::kasa(&pts, &wts)?;
     }
     let moved = (c.0 - start.0).hypot(c.1 - start.1);
@@ -651,13 +647,7 @@ mod tests {
     ) -> (Vec<i32>, Vec<u8>, Acc) {
         let mut labels = vec![1i32; w * h];
         let mut canopy = vec![0u8; w * h];
-        let mut a = Acc {
-            x0: i32::MAX,
-            y0: i32::MAX,
-            x1: -1,
-            y1: -1,
-            ..Default::default()
-        };
+        let mut a = Acc::empty();
         for y in 0..h {
             for x in 0..w {
                 let (fx, fy) = (x as f64, y as f64);

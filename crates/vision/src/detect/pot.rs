@@ -319,14 +319,7 @@ fn robust_circle(pts: &[(f64, f64)], start: (f64, f64, f64), r: f64) -> Option<C
         } else {
             (0.06 * r).max(1.5)
         };
-        for (k, p) in pts.iter().enumerate() {
-            let res = ((p.0 - c.0).hypot(p.1 - c.1) - c.2) / scale;
-            weights[k] = if res.abs() < 1.0 {
-                (1.0 - res * res).powi(2)
-            } else {
-                0.0
-            };
-        }
+        biweights(pts, c, scale, &mut weights);
         c = kasa(pts, &weights)?;
     }
     let tol = (0.06 * r).max(1.5);
@@ -346,6 +339,19 @@ fn robust_circle(pts: &[(f64, f64)], start: (f64, f64, f64), r: f64) -> Option<C
         coverage: octants.iter().filter(|o| **o).count() as u32,
         support,
     })
+}
+
+/// Tukey's biweight of each point's distance from circle `c` (u, v,
+/// radius) at `scale`, into `weights`.
+pub(crate) fn biweights(pts: &[(f64, f64)], c: (f64, f64, f64), scale: f64, weights: &mut [f64]) {
+    for (wk, p) in weights.iter_mut().zip(pts) {
+        let res = ((p.0 - c.0).hypot(p.1 - c.1) - c.2) / scale;
+        *wk = if res.abs() < 1.0 {
+            (1.0 - res * res).powi(2)
+        } else {
+            0.0
+        };
+    }
 }
 
 /// Circle by gradient voting: each edge point votes along its gradient (both
