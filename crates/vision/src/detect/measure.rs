@@ -372,52 +372,56 @@ fn sector_of(angle: f64) -> usize {
     ((a / std::f64::consts::TAU * SECTORS as f64) as usize).min(SECTORS - 1)
 }
 
-/// `sector_of(dy.atan2(dx))` without the libm call where it is certain: an
-/// arctangent within 1e-7 rad ([`atan_unit`]) puts the angle within about
-/// 1e-6 sectors of the exact one, so away from the sector boundaries (by
-/// 1e-4 sectors) the sector is the same; nearer them, at the origin and
-/// for non-finite input, the exact `atan2`. The arctangent was a tenth of
-/// the measures' time.
+/// `sector_of(dy.atan2(dx))` without the libm call where it is certain.
+/// Within an octant the sector is the number of the boundaries' tangents
+/// (tan 5, 10, ..., 40 deg) below the ratio of the smaller to the larger
+/// coordinate, the octant and quadrant reflect it; where that ratio is
+/// within a relative 1e-9 of a boundary's tangent (of 0 or 1 too: the axes
+/// and diagonals), and for zero or non-finite input, the exact `atan2`
+/// decides. A ratio off the boundaries by that much is off them in angle
+/// by far more than the rounding of `atan2` and of the sector's arithmetic.
+/// The arctangent was a tenth of the measures' time, a polynomial one
+/// (until this) still a twentieth.
 pub(crate) fn sector_at(dx: f64, dy: f64) -> usize {
-    use std::f64::consts::{FRAC_PI_2, PI, TAU};
-    let (x, y) = (dx.abs(), dy.abs());
-    let a = if y <= x {
-        atan_unit(y / x)
-    } else {
-        FRAC_PI_2 - atan_unit(x / y)
-    };
-    let a = if dx < 0.0 { PI - a } else { a };
-    let a = if dy < 0.0 { TAU - a } else { a };
-    let t = a / TAU * SECTORS as f64;
-    let k = t.floor();
-    // False for NaN (0 / 0, infinities): the exact path decides.
-    if t - k > 1e-4 && k + 1.0 - t > 1e-4 && (0.0..SECTORS as f64).contains(&k) {
-        k as usize
-    } else {
-        sector_of(dy.atan2(dx))
-    }
-}
-
-/// `atan(z)` for `z` in [0, 1] within 1e-7 rad (an odd polynomial of degree
-/// 17, Abramowitz and Stegun 4.4.49, error at most 2e-8; checked against
-/// `atan` in the tests).
-fn atan_unit(z: f64) -> f64 {
-    const C: [f64; 8] = [
-        -0.333_331_452_8,
-        0.199_935_508_5,
-        -0.142_088_994_4,
-        0.106_562_639_3,
-        -0.075_289_640_0,
-        0.042_909_613_8,
-        -0.016_165_736_7,
-        0.002_866_225_7,
+    /// tan(5 k deg), k = 1..8.
+    const TAN: [f64; 8] = [
+        0.087_488_663_525_924_01,
+        0.176_326_980_708_464_98,
+        0.267_949_192_431_122_7,
+        0.363_970_234_266_202_34,
+        0.466_307_658_154_998_6,
+        0.577_350_269_189_625_7,
+        0.700_207_538_209_709_7,
+        0.839_099_631_177_279_9,
     ];
-    let z2 = z * z;
-    let mut p = C[7];
-    for c in C[..7].iter().rev() {
-        p = p * z2 + c;
+    const MARGIN: f64 = 1e-9;
+    let (x, y) = (dx.abs(), dy.abs());
+    let (z, steep) = if y <= x {
+        (y / x, false)
+    } else {
+        (x / y, true)
+    };
+    // False for NaN too.
+    if !(z > MARGIN && z < 1.0 - MARGIN) {
+        return sector_of(dy.atan2(dx));
     }
-    z + z * z2 * p
+    let (mut j, mut near) = (0usize, false);
+    for t in TAN {
+        j += usize::from(z > t);
+        near |= (z - t).abs() < MARGIN * t;
+    }
+    if near {
+        return sector_of(dy.atan2(dx));
+    }
+    // Octant: 0..45 deg, or 45..90 deg (angle 90 - atan z).
+    let s = if steep { 17 - j } else { j };
+    // Quadrant: 180 - angle for -x, 360 - angle for -y.
+    let s = if dx < 0.0 { 35 - s } else { s };
+    if dy < 0.0 {
+        71 - s
+    } else {
+        s
+    }
 }
 
 /// The density-weighted centre within `radius` of the peak (sub-pixel).
@@ -699,11 +703,23 @@ mod tests {
     }
 
     #[test]
-    fn the_arctangent_is_within_1e7() {
-        let n = 1_000_000;
-        for i in 0..=n {
-            let z = f64::from(i) / f64::from(n);
-            assert!((atan_unit(z) - z.atan()).abs() < 1e-7, "{z}");
+    fn the_boundary_tangents_are_tan_5k_deg() {
+        // The constants in `sector_at`, against tan: a ratio just above
+        // (below) tan 5k deg is in sector k (k - 1).
+        for k in 1..=8usize {
+            let t = (5.0 * k as f64).to_radians().tan();
+            assert_eq!(
+                sector_at(1.0, t * (1.0 + 1e-7)),
+                k,
+                "above tan {} deg",
+                5 * k
+            );
+            assert_eq!(
+                sector_at(1.0, t * (1.0 - 1e-7)),
+                k - 1,
+                "below tan {} deg",
+                5 * k
+            );
         }
     }
 
@@ -719,11 +735,28 @@ mod tests {
                 }
             }
         }
+        // Random offsets over the plane.
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for _ in 0..200_000 {
+            let (dx, dy) = (300.0 * next() - 150.0, 300.0 * next() - 150.0);
+            assert_eq!(sector_at(dx, dy), sector_of(dy.atan2(dx)), "{dx} {dy}");
+        }
         for (dx, dy) in [
             (f64::NAN, 1.0),
             (0.0, 0.0),
             (-0.0, -0.0),
             (f64::INFINITY, 1.0),
+            (f64::INFINITY, f64::INFINITY),
+            (-1.0, 0.0),
+            (-1.0, -0.0),
+            (0.0, -1.0),
+            (1e-300, 1.0),
         ] {
             assert_eq!(sector_at(dx, dy), sector_of(dy.atan2(dx)), "{dx} {dy}");
         }
