@@ -8,8 +8,8 @@
 //! [`pot::rim_candidates`]) with canopy over its middle, away from every
 //! plant found, whose rim fit is well supported, is such a plant. Its
 //! canopy is the part of the canopy mask nearer its stem than any other
-//! plant's, within [`REACH`] pot radii; its flowers are not counted and it
-//! has no outline of its own (it shares its region with the neighbour).
+//! plant's, within [`REACH`] pot radii, and so are its flowers; it has no
+//! outline of its own (it shares its region with the neighbour).
 
 use opencv::prelude::*;
 
@@ -138,22 +138,23 @@ fn cell_measure(
         (c.1 - reach).floor().max(0.0) as usize,
         ((c.1 + reach).ceil().max(0.0) as usize).min(h.saturating_sub(1)),
     );
+    // The cell: within reach, and nearer this stem than any other.
+    let owns = |x: usize, y: usize| {
+        let (fx, fy) = (x as f64, y as f64);
+        let d2 = (fx - c.0).powi(2) + (fy - c.1).powi(2);
+        d2 <= reach * reach
+            && others
+                .iter()
+                .all(|o| (fx - o.0).powi(2) + (fy - o.1).powi(2) >= d2)
+    };
     let (mut area, mut su, mut sv, mut border) = (0.0, 0.0, 0.0, false);
     let mut ext = [0.0f64; SECTORS];
     for y in y0..=y1 {
         for x in x0..=x1 {
-            if canopy[y * w + x] == 0 {
+            if canopy[y * w + x] == 0 || !owns(x, y) {
                 continue;
             }
             let (fx, fy) = (x as f64, y as f64);
-            let d2 = (fx - c.0).powi(2) + (fy - c.1).powi(2);
-            if d2 > reach * reach
-                || others
-                    .iter()
-                    .any(|o| (fx - o.0).powi(2) + (fy - o.1).powi(2) < d2)
-            {
-                continue;
-            }
             area += 1.0;
             su += fx;
             sv += fy;
@@ -173,6 +174,8 @@ fn cell_measure(
     } else {
         rim.center
     };
+    let flowers =
+        measure::count_flowers_in(m, (x0 as i32, y0 as i32, x1 as i32, y1 as i32), f.r, owns)?;
     let fill = (area / (std::f64::consts::PI * f.r * f.r)).min(1.0);
     let mut confidence = 0.45 + 0.35 * fill + 0.2;
     if border {
@@ -185,7 +188,7 @@ fn cell_measure(
         canopy_radius_px: canopy_r * s,
         canopy_area_px: area * sx * sy,
         outline: Vec::new(),
-        flowers: 0,
+        flowers,
         free_directions_deg: measure::free_directions(canopy, w, h, c, rp, f.params),
         confidence: confidence.clamp(0.0, 1.0),
         clipped: border,

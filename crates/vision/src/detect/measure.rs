@@ -516,10 +516,27 @@ fn count_flowers(
     w: usize,
     r: f64,
 ) -> Result<u32, DetectError> {
-    let x0 = (a.x0 - 2).max(0);
-    let y0 = (a.y0 - 2).max(0);
-    let x1 = (a.x1 + 2).min(m.flower.cols() - 1);
-    let y1 = (a.y1 + 2).min(m.flower.rows() - 1);
+    count_flowers_in(m, (a.x0 - 2, a.y0 - 2, a.x1 + 2, a.y1 + 2), r, |x, y| {
+        labels[y * w + x] == label
+    })
+}
+
+/// The flowers whose blob's centre is owned (`owns(x, y)`, working px)
+/// within the box `(x0, y0, x1, y1)` (clamped to the frame); a blob much
+/// larger than the median counts as several. `r` is the pot radius.
+pub(crate) fn count_flowers_in(
+    m: &Masks,
+    (x0, y0, x1, y1): (i32, i32, i32, i32),
+    r: f64,
+    owns: impl Fn(usize, usize) -> bool,
+) -> Result<u32, DetectError> {
+    let x0 = x0.max(0);
+    let y0 = y0.max(0);
+    let x1 = x1.min(m.flower.cols() - 1);
+    let y1 = y1.min(m.flower.rows() - 1);
+    if x1 < x0 || y1 < y0 {
+        return Ok(0);
+    }
     let rect = Rect::new(x0, y0, x1 - x0 + 1, y1 - y0 + 1);
     let sub = Mat::roi(&m.flower, rect)?.try_clone()?;
     let mut lab = Mat::default();
@@ -539,8 +556,7 @@ fn count_flowers(
         let area = f64::from(*stats.at_2d::<i32>(i, imgproc::CC_STAT_AREA)?);
         let cx = *cents.at_2d::<f64>(i, 0)? as i32 + x0;
         let cy = *cents.at_2d::<f64>(i, 1)? as i32 + y0;
-        let li = labels[cy as usize * w + cx as usize];
-        if area >= min_area && li == label {
+        if area >= min_area && owns(cx as usize, cy as usize) {
             areas.push(area);
         }
     }
