@@ -21,11 +21,13 @@ use super::{parallax, pot, DetectError, DetectParams, PlantDetection};
 /// plant's own canopy needs 3).
 const MIN_OCTANTS: u32 = 5;
 /// Supporting edge points per pixel of circumference the fit needs.
-const MIN_SUPPORT: f64 = 0.3;
+const MIN_SUPPORT: f64 = 0.25;
 /// Smallest canopy share of the inner half of the rim: a plant's crown
 /// covers its pot's middle, a neighbour's leaf over an empty pot seldom
-/// does.
-const MIN_INNER_CANOPY: f64 = 0.5;
+/// does. (0.4 and [`MIN_SUPPORT`] 0.25 found the most plants for the
+/// fewest false ones on the fixtures and ten other seeds, of 0.2-0.6 and
+/// 0.2-0.35.)
+const MIN_INNER_CANOPY: f64 = 0.4;
 /// No plant found within this many pot radii of the rim.
 const SEPARATION: f64 = 1.3;
 /// How far (pot radii) a hidden plant's canopy may reach from its stem.
