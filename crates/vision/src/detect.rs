@@ -533,7 +533,14 @@ fn area_downscale(src: &Mat, f: i32, dst: &mut Mat) -> Result<bool, DetectError>
     let (f, ow, w) = (f as usize, ow as usize, w as usize);
     let data = src.data_bytes()?;
     let out = dst.data_bytes_mut()?;
+    // Each block sum's mean, as OpenCV rounds it (the sum times `1 / f^2`
+    // in single precision, rounded half to even), looked up: the sums are
+    // at most `255 f^2`, and the rounding per output value cost more than
+    // the sums.
     let scale = 1.0f32 / (f * f) as f32;
+    let mean: Vec<u8> = (0..=255 * f * f)
+        .map(|s| (s as f32 * scale).round_ties_even() as u8)
+        .collect();
     // Column sums over the block's rows first (contiguous, vectorised),
     // then the sums over each block's columns.
     let mut cols = vec![0u16; 3 * w];
@@ -547,17 +554,15 @@ fn area_downscale(src: &Mat, f: i32, dst: &mut Mat) -> Result<bool, DetectError>
             }
         }
         for (o, block) in orow.chunks_exact_mut(3).zip(cols.chunks_exact(3 * f)) {
-            let mut sum = [0u32; 3];
+            let mut sum = [0usize; 3];
             for px in block.chunks_exact(3) {
-                sum[0] += u32::from(px[0]);
-                sum[1] += u32::from(px[1]);
-                sum[2] += u32::from(px[2]);
+                sum[0] += usize::from(px[0]);
+                sum[1] += usize::from(px[1]);
+                sum[2] += usize::from(px[2]);
             }
             for (o, s) in o.iter_mut().zip(sum) {
-                // Round half to even, inline: adding 2^23 to a float in
-                // [0, 2^23) rounds it to an integer so (`round_ties_even`
-                // is a libm call on the baseline x86-64 target).
-                *o = ((s as f32 * scale + 8_388_608.0) - 8_388_608.0) as u8;
+                // `s` is at most `255 f^2`, the table's last index.
+                *o = mean[s];
             }
         }
     }
