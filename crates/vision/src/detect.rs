@@ -266,7 +266,8 @@ pub fn frame_size(m: &Mat) -> (u32, u32) {
 /// Wall time (ms) of each stage of the last frame a [`Detector`] processed.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct StageTimes {
-    /// Reduction to working resolution.
+    /// Reduction to working resolution (with the frame's grey image for
+    /// the rim edges, when the reduction by hand does both).
     pub resize_ms: f64,
     /// Leaf, flower and canopy masks (and the pot radius estimate).
     pub masks_ms: f64,
@@ -301,6 +302,8 @@ impl StageTimes {
 pub struct Detector {
     params: DetectParams,
     small: Mat,
+    /// The frame's grey image, when [`area_downscale`] made it.
+    grey: Mat,
     edges: pot::RimEdges,
     stages: StageTimes,
 }
@@ -312,6 +315,7 @@ impl Detector {
         Ok(Self {
             params,
             small: Mat::default(),
+            grey: Mat::default(),
             edges: pot::RimEdges::default(),
             stages: StageTimes::default(),
         })
@@ -370,8 +374,9 @@ impl Detector {
             .unwrap_or_else(|| f64::from(w.min(h)) / 10.0);
         let t0 = std::time::Instant::now();
         let scale = working_scale(r_guess, w, h);
-        if scale > 2 && area_downscale(bgr, scale, &mut self.small)? {
-            // Done by hand (see `area_downscale`).
+        let have_grey = scale > 2 && area_downscale(bgr, scale, &mut self.small, &mut self.grey)?;
+        if have_grey {
+            // Done by hand, with the grey image (see `area_downscale`).
         } else if scale > 1 {
             imgproc::resize(
                 bgr,
@@ -397,7 +402,11 @@ impl Detector {
         masks.set_pot_radius(r_work)?;
         let seg = segment::split(&masks, r_work, &self.params)?;
         let t_split = t0.elapsed();
-        self.edges.update(bgr, r_work * s)?;
+        if have_grey {
+            self.edges.update_from_grey(&self.grey, r_work * s)?;
+        } else {
+            self.edges.update(bgr, r_work * s)?;
+        }
         let edges = &self.edges;
         let t_edges = t0.elapsed();
         let circles = pot::rim_candidates(&self.small, r_work)?;
@@ -516,7 +525,11 @@ impl Detector {
 /// in single precision, rounded half to even). OpenCV vectorises only the
 /// factor 2; its loop for other factors took 1.3 ms on a 1280 x 960 frame,
 /// this one a fraction of that. `false` (nothing done) for other frames.
-fn area_downscale(src: &Mat, f: i32, dst: &mut Mat) -> Result<bool, DetectError> {
+///
+/// With it, strip by strip while the strip is in cache, the frame's grey
+/// image into `grey` (OpenCV's `COLOR_BGR2GRAY`, for the rim edges): the
+/// frame is read from memory once, not twice.
+fn area_downscale(src: &Mat, f: i32, dst: &mut Mat, grey: &mut Mat) -> Result<bool, DetectError> {
     let (w, h) = (src.cols(), src.rows());
     if !(3..=16).contains(&f)
         || src.typ() != opencv::core::CV_8UC3
@@ -530,6 +543,11 @@ fn area_downscale(src: &Mat, f: i32, dst: &mut Mat) -> Result<bool, DetectError>
     if dst.cols() != ow || dst.rows() != oh || dst.typ() != opencv::core::CV_8UC3 {
         *dst = Mat::new_rows_cols_with_default(oh, ow, opencv::core::CV_8UC3, 0.0.into())?;
     }
+    if grey.cols() != w || grey.rows() != h || grey.typ() != opencv::core::CV_8UC1 {
+        *grey = Mat::new_rows_cols_with_default(h, w, opencv::core::CV_8UC1, 0.0.into())?;
+    }
+    // Output rows per strip: about 16 frame rows (60 kB at 1280 px).
+    let strip = (16 / f).max(1) as usize;
     let (f, ow, w) = (f as usize, ow as usize, w as usize);
     let data = src.data_bytes()?;
     let out = dst.data_bytes_mut()?;
@@ -545,6 +563,17 @@ fn area_downscale(src: &Mat, f: i32, dst: &mut Mat) -> Result<bool, DetectError>
     // then the sums over each block's columns.
     let mut cols = vec![0u16; 3 * w];
     for (dy, orow) in out.chunks_exact_mut(3 * ow).enumerate() {
+        if dy % strip == 0 {
+            // The grey strip of the frame rows this strip of output reads.
+            let rows = (strip * f).min(h as usize - dy * f) as i32;
+            let rect = opencv::core::Rect::new(0, (dy * f) as i32, w as i32, rows);
+            imgproc::cvt_color(
+                &src.roi(rect)?,
+                &mut grey.roi_mut(rect)?,
+                imgproc::COLOR_BGR2GRAY,
+                0,
+            )?;
+        }
         cols.fill(0);
         for row in data[dy * f * 3 * w..(dy + 1) * f * 3 * w].chunks_exact(3 * w) {
             for (c, p) in cols.iter_mut().zip(row) {
@@ -678,8 +707,8 @@ mod tests {
         for (w, h, f) in [(1280, 960, 4), (801, 600, 3), (640, 480, 5), (96, 64, 4)] {
             let mut img = Mat::new_rows_cols_with_default(h, w, CV_8UC3, Scalar::all(0.0)).unwrap();
             opencv::core::randu(&mut img, &Scalar::all(0.0), &Scalar::all(256.0)).unwrap();
-            let mut ours = Mat::default();
-            if !area_downscale(&img, f, &mut ours).unwrap() {
+            let (mut ours, mut grey) = (Mat::default(), Mat::default());
+            if !area_downscale(&img, f, &mut ours, &mut grey).unwrap() {
                 assert!(w % f != 0, "{w}x{h}/{f} refused");
                 continue;
             }
@@ -697,6 +726,13 @@ mod tests {
                 ours.data_bytes().unwrap(),
                 cv.data_bytes().unwrap(),
                 "{w}x{h}/{f}"
+            );
+            let mut cv_grey = Mat::default();
+            imgproc::cvt_color(&img, &mut cv_grey, imgproc::COLOR_BGR2GRAY, 0).unwrap();
+            assert_eq!(
+                grey.data_bytes().unwrap(),
+                cv_grey.data_bytes().unwrap(),
+                "grey {w}x{h}/{f}"
             );
         }
     }

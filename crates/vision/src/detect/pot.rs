@@ -73,21 +73,31 @@ impl RimEdges {
     /// The edges of a full-resolution BGR frame for rims of radius `r` px,
     /// in place of the last frame's.
     pub fn update(&mut self, bgr: &Mat, r: f64) -> Result<(), DetectError> {
+        let mut grey = std::mem::take(&mut self.buf[0]);
+        imgproc::cvt_color(bgr, &mut grey, imgproc::COLOR_BGR2GRAY, 0)?;
+        let done = self.update_from_grey(&grey, r);
+        self.buf[0] = grey;
+        done
+    }
+
+    /// As [`RimEdges::update`], from the frame's grey image (OpenCV's
+    /// `COLOR_BGR2GRAY` of the full-resolution frame).
+    pub fn update_from_grey(&mut self, grey: &Mat, r: f64) -> Result<(), DetectError> {
         let f = (r / RIM_RADIUS_PX).floor().clamp(1.0, 4.0) as i32;
-        let [grey, small, blur, edges, gx, gy] = &mut self.buf;
-        imgproc::cvt_color(bgr, grey, imgproc::COLOR_BGR2GRAY, 0)?;
+        let [_, small, blur, edges, gx, gy] = &mut self.buf;
+        let full = grey;
         let grey = if f > 1 {
             imgproc::resize(
-                grey,
+                full,
                 small,
-                core::Size::new(bgr.cols() / f, bgr.rows() / f),
+                core::Size::new(full.cols() / f, full.rows() / f),
                 0.0,
                 0.0,
                 imgproc::INTER_AREA,
             )?;
-            small
+            &*small
         } else {
-            grey
+            full
         };
         imgproc::gaussian_blur(
             grey,
@@ -115,8 +125,8 @@ impl RimEdges {
         imgproc::canny_derivative(gx, gy, edges, 25.0, 70.0, true)?;
         // The frame's own width and height over the integer factor: the
         // edge image covers (w / f) f full-resolution pixels.
-        self.scale = f64::from(bgr.cols()) / f64::from(blur.cols().max(1));
-        self.frame_size = [f64::from(bgr.cols()), f64::from(bgr.rows())];
+        self.scale = f64::from(full.cols()) / f64::from(blur.cols().max(1));
+        self.frame_size = [f64::from(full.cols()), f64::from(full.rows())];
         self.w = blur.cols().max(0) as usize;
         self.h = blur.rows().max(0) as usize;
         let (e, gx, gy) = (
