@@ -459,18 +459,26 @@ fn vote(pts: &[(f64, f64, f64, f64)], guess: [f64; 2], r: f64) -> Option<([f64; 
     }
     // 3x3 box smoothing, then the best cell inside the search disc.
     let mut best = (0.0f32, 0usize, 0usize);
+    // A row's 3 x 3 sums at once (`sums[ix - 1]`), each added in the order
+    // a cell's own loop would add them (from 0, the rows top down, each
+    // left to right): the same sums, in passes that vectorise.
+    let mut sums = vec![0.0f32; n - 2];
     for iy in 1..n - 1 {
+        sums.fill(0.0);
+        for jy in iy - 1..=iy + 1 {
+            let row = &acc[jy * n..(jy + 1) * n];
+            for jx in 0..3 {
+                for (s, a) in sums.iter_mut().zip(&row[jx..jx + n - 2]) {
+                    *s += *a;
+                }
+            }
+        }
         for ix in 1..n - 1 {
             let (dx, dy) = (ix as f64 - reach, iy as f64 - reach);
             if cmp_hypot(dx, dy, reach) == Some(Ordering::Greater) {
                 continue;
             }
-            let mut sum = 0.0;
-            for jy in iy - 1..=iy + 1 {
-                for jx in ix - 1..=ix + 1 {
-                    sum += acc[jy * n + jx];
-                }
-            }
+            let sum = sums[ix - 1];
             if sum > best.0 {
                 best = (sum, ix, iy);
             }
