@@ -279,7 +279,66 @@ pub fn measure_all(
     };
     let found: Vec<[f64; 2]> = out.iter().map(|d| d.center_px).collect();
     out.extend(hidden::under_canopy(&frame, circles, &found)?);
+    join_split_canopies(&mut out, r * s);
     Ok(out)
+}
+
+/// Stems closer than this many pot radii cannot both be pots (pots are
+/// solid: rims that touch put their centres two radii apart); unless both
+/// rims were fitted, they are one plant whose canopy the watershed split.
+const SPLIT_CANOPY_GATE: f64 = 1.3;
+
+/// Join the detections that are one plant split in two (see
+/// [`SPLIT_CANOPY_GATE`]; `r` is the pot radius, full-res px), closest pair
+/// first: the stem is the fitted rim's if one has one, else the
+/// area-weighted mean; areas and flowers add up, the canopy radius is the
+/// larger. Of 0.8-1.5 radii, 1.3 kept recall and raised precision most on
+/// the fixtures and ten other seeds (0.936 -> 0.948, 0.912 -> 0.931 and
+/// 0.944 -> 0.959); joining only canopy-placed pairs, or keeping the
+/// stronger of a pair instead of joining, did less or lost plants.
+fn join_split_canopies(plants: &mut Vec<PlantDetection>, r: f64) {
+    loop {
+        let mut best: Option<(usize, usize, f64)> = None;
+        for i in 0..plants.len() {
+            for j in i + 1..plants.len() {
+                let (a, b) = (&plants[i], &plants[j]);
+                if a.pot_radius_px.is_some() && b.pot_radius_px.is_some() {
+                    continue;
+                }
+                let d = (a.center_px[0] - b.center_px[0]).hypot(a.center_px[1] - b.center_px[1]);
+                if d < SPLIT_CANOPY_GATE * r && best.is_none_or(|q| d < q.2) {
+                    best = Some((i, j, d));
+                }
+            }
+        }
+        let Some((i, j, _)) = best else {
+            return;
+        };
+        // The survivor is the one with a rim, else the larger canopy.
+        let (keep, gone) = if plants[j].pot_radius_px.is_some()
+            || (plants[i].pot_radius_px.is_none()
+                && plants[j].canopy_area_px > plants[i].canopy_area_px)
+        {
+            (j, i)
+        } else {
+            (i, j)
+        };
+        let b = plants[gone].clone();
+        let a = &mut plants[keep];
+        if a.pot_radius_px.is_none() {
+            let t = b.canopy_area_px / (a.canopy_area_px + b.canopy_area_px).max(1e-9);
+            a.center_px = [
+                a.center_px[0] + t * (b.center_px[0] - a.center_px[0]),
+                a.center_px[1] + t * (b.center_px[1] - a.center_px[1]),
+            ];
+        }
+        a.canopy_area_px += b.canopy_area_px;
+        a.canopy_radius_px = a.canopy_radius_px.max(b.canopy_radius_px);
+        a.flowers += b.flowers;
+        a.clipped |= b.clipped;
+        a.confidence = a.confidence.max(b.confidence);
+        plants.remove(gone);
+    }
 }
 
 /// Whether a rim fitted from `guess` is believed: near it (see
@@ -691,6 +750,61 @@ mod tests {
             }
         }
         (labels, canopy, a)
+    }
+
+    fn det(u: f64, v: f64, rim: bool, area: f64) -> PlantDetection {
+        PlantDetection {
+            center_px: [u, v],
+            pot_radius_px: rim.then_some(40.0),
+            canopy_center_px: [u, v],
+            canopy_radius_px: 50.0,
+            canopy_area_px: area,
+            outline: vec![],
+            flowers: 1,
+            free_directions_deg: vec![],
+            confidence: 0.7,
+            clipped: false,
+        }
+    }
+
+    #[test]
+    fn a_canopy_split_in_two_is_one_plant() {
+        let r = 40.0;
+        // Two canopy-placed stems 0.75 radii apart: one, at the
+        // area-weighted mean, with both areas and flowers.
+        let mut p = vec![
+            det(100.0, 100.0, false, 3000.0),
+            det(130.0, 100.0, false, 1000.0),
+        ];
+        join_split_canopies(&mut p, r);
+        assert_eq!(p.len(), 1);
+        assert!(
+            (p[0].center_px[0] - 107.5).abs() < 1e-9,
+            "{:?}",
+            p[0].center_px
+        );
+        assert_eq!((p[0].canopy_area_px, p[0].flowers), (4000.0, 2));
+        // A fitted rim keeps its place.
+        let mut p = vec![
+            det(100.0, 100.0, false, 3000.0),
+            det(140.0, 100.0, true, 1000.0),
+        ];
+        join_split_canopies(&mut p, r);
+        assert_eq!(p.len(), 1);
+        assert_eq!(p[0].center_px, [140.0, 100.0]);
+        // Two fitted rims, or stems two radii apart, are two pots.
+        let mut p = vec![
+            det(100.0, 100.0, true, 3000.0),
+            det(140.0, 100.0, true, 1000.0),
+        ];
+        join_split_canopies(&mut p, r);
+        assert_eq!(p.len(), 2);
+        let mut p = vec![
+            det(100.0, 100.0, false, 3000.0),
+            det(180.0, 100.0, false, 1000.0),
+        ];
+        join_split_canopies(&mut p, r);
+        assert_eq!(p.len(), 2);
     }
 
     #[test]
