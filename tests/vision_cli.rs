@@ -208,12 +208,12 @@ fn eval_refuses_a_missing_folder_and_scores_the_committed_fixtures() {
         assert!(s.get(k).is_some(), "summary lacks {k}");
     }
     // Regression floors a little under what the committed fixtures score
-    // (2026-12-15, end of day: recall 0.915, precision 0.935, centre
-    // median 7.7 mm, canopy radius 4.5 %; see docs/vision.md); the laser
+    // (2026-12-15, end of day: recall 0.921, precision 0.948, centre
+    // median 7.6 mm, canopy radius 4.5 %; see docs/vision.md); the laser
     // spot meets its target.
     assert!(s["laser_err_px"]["median"].as_f64().unwrap() <= 0.5, "{s}");
-    assert!(s["recall"].as_f64().unwrap() >= 0.905, "{s}");
-    assert!(s["precision"].as_f64().unwrap() >= 0.925, "{s}");
+    assert!(s["recall"].as_f64().unwrap() >= 0.91, "{s}");
+    assert!(s["precision"].as_f64().unwrap() >= 0.94, "{s}");
     assert!(s["centre_err_mm"]["median"].as_f64().unwrap() <= 9.0, "{s}");
     assert!(
         s["canopy_radius_err_pct"]["median"].as_f64().unwrap() <= 5.5,
@@ -251,7 +251,7 @@ fn eval_relights_the_fixtures_and_refuses_a_bad_relighting_by_name() {
 fn eval_holds_up_on_a_held_out_look() {
     // Pots, leaves and light the detector was not tuned on (white, grey
     // and blue pots, plain rounder leaves, other lamps): 12 views of seed
-    // 77 scored recall 0.947, precision 0.973 and centre median 4.1 mm
+    // 77 scored recall 0.956, precision 0.982 and centre median 4.1 mm
     // (2026-12-15).
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().to_str().unwrap();
@@ -260,8 +260,8 @@ fn eval_holds_up_on_a_held_out_look() {
         "holdout", "--quiet",
     ]);
     let s = eval_summary(dir.path(), &[]);
-    assert!(s["recall"].as_f64().unwrap() >= 0.9, "{s}");
-    assert!(s["precision"].as_f64().unwrap() >= 0.93, "{s}");
+    assert!(s["recall"].as_f64().unwrap() >= 0.92, "{s}");
+    assert!(s["precision"].as_f64().unwrap() >= 0.95, "{s}");
     assert!(
         s["centre_err_mm"]["median"].as_f64().unwrap() <= 10.0,
         "{s}"
