@@ -182,11 +182,11 @@ pub fn disc_morph(src: &Mat, r: i32, erode: bool) -> Result<Option<Mat>, DetectE
     Ok(Some(out))
 }
 
-/// The excess-green image (8-bit, see [`exg_to_u8`]) of a BGR frame; dark
+/// The excess-green image (8-bit, see `exg_to_u8`) of a BGR frame; dark
 /// pixels are set to 0. In one pass, as OpenCV's passes compute it: `(2G - R -
 /// B) / (R + G + B + 1)` in single precision (exact numerator and
-/// denominator, one rounded division), times [`EXG_ALPHA`] plus
-/// [`EXG_BETA`] with one rounding (OpenCV's vectorised conversion fuses the
+/// denominator, one rounded division), times `EXG_ALPHA` plus
+/// `EXG_BETA` with one rounding (OpenCV's vectorised conversion fuses the
 /// multiply-add; exact here in double precision, then rounded to single),
 /// rounded half to even and saturated; 0 where the sum is at most 44.
 /// Tested equal to the OpenCV passes over every colour (they took a fifth

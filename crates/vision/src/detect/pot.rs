@@ -2,7 +2,7 @@
 //! and empty pots.
 //!
 //! The frame's edges (Canny and Sobel) are computed once, reduced so that a
-//! rim is about [`RIM_RADIUS_PX`] in radius ([`RimEdges`]). Around a first
+//! rim is about `RIM_RADIUS_PX` in radius ([`RimEdges`]). Around a first
 //! guess of the centre, the edge pixels off the canopy's interior (see
 //! [`Masks::canopy_interior`]) vote for a first
 //! circle; those within a band around it whose gradient points along the
@@ -42,7 +42,7 @@ pub struct Rim {
 const RIM_RADIUS_PX: f64 = 40.0;
 
 /// The frame's edges for the rim fits, computed once per frame at a scale
-/// where the expected rim radius is about [`RIM_RADIUS_PX`]: a Gaussian
+/// where the expected rim radius is about `RIM_RADIUS_PX`: a Gaussian
 /// blur (sigma 1.2), the Sobel gradients and Canny (25, 70, L2) on them.
 /// [`RimEdges::update`] reuses the buffers from frame to frame.
 #[derive(Default)]

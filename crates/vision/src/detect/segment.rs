@@ -169,7 +169,7 @@ fn at_least(a: &(f64, f64, f64), b: &(f64, f64, f64), spacing: f64) -> bool {
 /// Split the canopy mask at working resolution; `r` is the expected pot
 /// radius (working px). Seeds are the peaks of the canopy density (sigma
 /// 0.55 `r`) spaced by `marker_spacing` `r`, joined by the peaks of the
-/// crown-weighted density (see [`crown_weighted`]) that lie at least that
+/// crown-weighted density (see `crown_weighted`) that lie at least that
 /// far from all of them: where canopies close over the bench the plain
 /// density is a plateau with one peak for several plants, but their crowns
 /// still stand out. The seeded watershed then runs on the plain density.
