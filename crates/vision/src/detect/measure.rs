@@ -292,7 +292,7 @@ const SPLIT_CANOPY_GATE: f64 = 1.3;
 /// [`SPLIT_CANOPY_GATE`]; `r` is the pot radius, full-res px), closest pair
 /// first: the stem is the fitted rim's if one has one, else the
 /// area-weighted mean; areas and flowers add up, the canopy radius is the
-/// larger. Of 0.8-1.5 radii, 1.3 kept recall and raised precision most on
+/// larger. Of 1.0-1.5 radii, 1.3 kept recall and raised precision most on
 /// the fixtures and ten other seeds (0.936 -> 0.948, 0.912 -> 0.931 and
 /// 0.944 -> 0.959); joining only canopy-placed pairs, or keeping the
 /// stronger of a pair instead of joining, did less or lost plants.
