@@ -2,7 +2,8 @@
 # Install what a fresh Debian machine lacks to build and test serra: a C++
 # compiler (the opencv crate builds C++ glue),
 # OpenCV's development files, clang/libclang (for the opencv crate's
-# binding generator), fontconfig/freetype (for plot labels) and a font.
+# binding generator), fontconfig/freetype (for plot labels), a font, and
+# the Rust toolchain through rustup when cargo is missing.
 # Idempotent: packages already present are not touched.
 set -euo pipefail
 
@@ -20,8 +21,31 @@ if ((${#missing[@]})); then
     "${sudo_cmd[@]}" apt-get update -qq
     DEBIAN_FRONTEND=noninteractive "${sudo_cmd[@]}" apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
 fi
+# Rust: rustup's toolchain when cargo is missing (Debian's rustc is older
+# than the workspace's rust-version).
+export PATH="$HOME/.cargo/bin:$PATH"
+need_rust="1.88"
 if ! command -v cargo >/dev/null; then
-    echo "bootstrap: cargo not found; install the Rust toolchain (rustup, stable >= 1.88, the workspace's rust-version) first" >&2
+    echo "bootstrap: cargo not found; installing the stable Rust toolchain with rustup" >&2
+    if ! command -v rustup >/dev/null; then
+        if ! command -v curl >/dev/null; then
+            sudo_cmd=()
+            if [ "$(id -u)" -ne 0 ]; then sudo_cmd=(sudo); fi
+            "${sudo_cmd[@]}" apt-get update -qq
+            DEBIAN_FRONTEND=noninteractive "${sudo_cmd[@]}" apt-get install -y -qq --no-install-recommends curl >/dev/null
+        fi
+        if ! curl --proto '=https' --tlsv1.2 -sSf https://sh.rustup.rs | sh -s -- -y --profile minimal --default-toolchain stable -c rustfmt -c clippy; then
+            echo "bootstrap: could not install Rust with rustup (is https://static.rust-lang.org reachable?); install stable >= $need_rust by hand" >&2
+            exit 1
+        fi
+    else
+        rustup toolchain install stable --profile minimal -c rustfmt -c clippy
+        rustup default stable
+    fi
+fi
+have_rust="$(rustc --version | awk '{print $2}')"
+if [ "$(printf '%s\n%s\n' "$need_rust" "$have_rust" | sort -V | head -1)" != "$need_rust" ]; then
+    echo "bootstrap: rustc $have_rust is older than the workspace's rust-version $need_rust; run 'rustup update stable'" >&2
     exit 1
 fi
 for comp in rustfmt clippy; do

@@ -7,6 +7,8 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/bootstrap.sh
+# Where rustup puts cargo, if the bootstrap just installed it.
+export PATH="$HOME/.cargo/bin:$PATH"
 # The dev profile builds dependencies optimised (opt-level 2) and is much
 # quicker to build than --release with the OpenCV bindings.
 cargo build --locked --bin serra
