@@ -85,7 +85,7 @@ fn search(
         if covered((cx, cy), 0.5 * cr) <= MIN_INNER_CANOPY {
             continue;
         }
-        let full = [(cx + 0.5) * sx - 0.5, (cy + 0.5) * sy - 0.5];
+        let full = measure::work_to_full(f.scale, cx, cy);
         if near(full, found, SEPARATION * f.r * s) {
             continue;
         }
@@ -93,15 +93,14 @@ fn search(
         else {
             continue;
         };
-        let mid = (
-            (rim.center[0] + 0.5) / sx - 0.5,
-            (rim.center[1] + 0.5) / sy - 0.5,
-        );
-        let taken: Vec<[f64; 2]> = out.iter().map(|o| o.center).collect();
+        let mid = measure::full_to_work(f.scale, rim.center);
+        let taken = out
+            .iter()
+            .any(|o| (o.center[0] - rim.center[0]).hypot(o.center[1] - rim.center[1]) < f.r * s);
         if rim.support_frac < MIN_SUPPORT
             || covered(mid, 0.5 * rim.radius / s) <= MIN_INNER_CANOPY
             || near(rim.center, found, SEPARATION * f.r * s)
-            || near(rim.center, &taken, f.r * s)
+            || taken
         {
             continue;
         }
@@ -123,7 +122,7 @@ fn cell_measure(
     let (w, h) = (m.canopy.cols() as usize, m.canopy.rows() as usize);
     let (sx, sy) = f.scale;
     let s = 0.5 * (sx + sy);
-    let to_work = |q: [f64; 2]| ((q[0] + 0.5) / sx - 0.5, (q[1] + 0.5) / sy - 0.5);
+    let to_work = |q: [f64; 2]| measure::full_to_work(f.scale, q);
     let c = to_work(rim.center);
     let others: Vec<(f64, f64)> = stems
         .iter()
@@ -172,7 +171,7 @@ fn cell_measure(
     let rp = rim.radius / s;
     let canopy_r = measure::mean_extent(&ext).unwrap_or(rp);
     let centre = if area > 0.0 {
-        [(su / area + 0.5) * sx - 0.5, (sv / area + 0.5) * sy - 0.5]
+        measure::work_to_full(f.scale, su / area, sv / area)
     } else {
         rim.center
     };

@@ -92,7 +92,7 @@ pub fn measure_all(
         }
     }
     let min_area = p.min_canopy_fraction * std::f64::consts::PI * r * r;
-    let to_full = |x: f64, y: f64| [(x + 0.5) * sx - 0.5, (y + 0.5) * sy - 0.5];
+    let to_full = |x: f64, y: f64| work_to_full((sx, sy), x, y);
     let kept: Vec<usize> = (0..n).filter(|&k| acc[k].area >= min_area).collect();
     // The canopy's own centre near the density peak (full-res px), then the
     // stem point behind it (see `parallax`), refined from the rim.
@@ -192,7 +192,7 @@ pub fn measure_all(
                 // the rim is looked for once more, under the same trust
                 // rule (centre median 8.4 -> 7.9, 9.4 -> 8.8, 6.9 -> 6.5).
                 let g = guesses[i];
-                let gw = ((g[0] + 0.5) / sx - 0.5, (g[1] + 0.5) / sy - 0.5);
+                let gw = full_to_work((sx, sy), g);
                 let r0 = (a.area / std::f64::consts::PI).sqrt().max(r);
                 match free_arc_centre(labels, canopy, label, a, (w, h), (gw.0, gw.1, r0), r) {
                     Some((cx, cy)) => {
@@ -209,7 +209,7 @@ pub fn measure_all(
                 }
             }
         };
-        let (cwx, cwy) = ((center[0] + 0.5) / sx - 0.5, (center[1] + 0.5) / sy - 0.5);
+        let (cwx, cwy) = full_to_work((sx, sy), center);
         // Canopy extent per sector about the plant's axis at the leaves'
         // mean height (the stem raised by the frame's parallax), as the
         // ground truth measures it about the axis at 0.6 of the canopy's
@@ -218,7 +218,7 @@ pub fn measure_all(
         // long (canopy radius median 4.8 -> 4.2 % on the fixtures, 5.7 ->
         // 4.5 % on held-out renders).
         let axis = parallax::from_stem(center, pp, k_frame);
-        let (ax, ay) = ((axis[0] + 0.5) / sx - 0.5, (axis[1] + 0.5) / sy - 0.5);
+        let (ax, ay) = full_to_work((sx, sy), axis);
         let mut ext = [0.0f64; SECTORS];
         for y in a.y0.max(0) as usize..=a.y1 as usize {
             for x in a.x0.max(0) as usize..=a.x1 as usize {
@@ -281,6 +281,18 @@ pub fn measure_all(
     out.extend(hidden::under_canopy(&frame, circles, &found)?);
     join_split_canopies(&mut out, r * s);
     Ok(out)
+}
+
+/// A working-resolution pixel position in full-resolution px, for the
+/// per-axis working-to-full scales `(sx, sy)` (pixel centres at integers
+/// on both grids).
+pub(crate) fn work_to_full((sx, sy): (f64, f64), x: f64, y: f64) -> [f64; 2] {
+    [(x + 0.5) * sx - 0.5, (y + 0.5) * sy - 0.5]
+}
+
+/// The inverse of [`work_to_full`].
+pub(crate) fn full_to_work((sx, sy): (f64, f64), q: [f64; 2]) -> (f64, f64) {
+    ((q[0] + 0.5) / sx - 0.5, (q[1] + 0.5) / sy - 0.5)
 }
 
 /// Stems closer than this many pot radii cannot both be pots (pots are
@@ -386,10 +398,7 @@ fn free_arc_centre(
     }
     let mut oct = [false; 8];
     for p in &pts {
-        let ang = (p.1 - start.1)
-            .atan2(p.0 - start.0)
-            .rem_euclid(std::f64::consts::TAU);
-        oct[((ang / std::f64::consts::TAU * 8.0) as usize).min(7)] = true;
+        oct[pot::octant(*p, (start.0, start.1))] = true;
     }
     if oct.iter().filter(|o| **o).count() < 3 {
         return None;
@@ -649,24 +658,17 @@ pub fn free_directions(
     let y0 = (c.1 - r1).floor().max(0.0) as usize;
     let x1 = ((c.0 + r1).ceil() as usize).min(w - 1);
     let y1 = ((c.1 + r1).ceil() as usize).min(h - 1);
-    // Squared distances surely inside the annulus (margins as in
-    // `pot::surely_outside`).
-    let sure_in = r0 >= 0.0 && r1 > 0.0;
-    let (in_lo, in_hi) = (r0 * r0 * (1.0 + 1e-9), r1 * r1 * (1.0 - 1e-9));
     for y in y0..=y1 {
         for x in x0..=x1 {
             let (dx, dy) = (x as f64 - c.0, y as f64 - c.1);
-            // Most of the box is off the annulus: no hypot for those.
-            if pot::surely_outside(dx * dx + dy * dy, r0, r1) {
-                continue;
-            }
-            // Inside with a margin: no hypot either.
-            let q = dx * dx + dy * dy;
-            if !(sure_in && q > in_lo && q < in_hi) {
+            // Most of the box is surely off the annulus, some surely on
+            // it: hypot only near its bounds.
+            let on = pot::surely_in_annulus(dx * dx + dy * dy, r0, r1).unwrap_or_else(|| {
                 let d = dx.hypot(dy);
-                if d < r0 || d > r1 {
-                    continue;
-                }
+                !(d < r0 || d > r1)
+            });
+            if !on {
+                continue;
             }
             let s = sector_at(dx, dy);
             tot[s] += 1;
@@ -866,15 +868,10 @@ mod tests {
             }
         }
         // Random offsets over the plane.
-        let mut seed = 0x2545_f491_4f6c_dd1du64;
-        let mut next = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x2545_f491_4f6c_dd1d);
         for _ in 0..200_000 {
-            let (dx, dy) = (300.0 * next() - 150.0, 300.0 * next() - 150.0);
+            let (dx, dy) = (rng.gen_range(-150.0..150.0), rng.gen_range(-150.0..150.0));
             assert_eq!(sector_at(dx, dy), sector_of(dy.atan2(dx)), "{dx} {dy}");
         }
         for (dx, dy) in [

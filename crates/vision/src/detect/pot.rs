@@ -338,10 +338,7 @@ fn robust_circle(pts: &[(f64, f64)], start: (f64, f64, f64), r: f64) -> Option<C
     for p in pts {
         if ((p.0 - c.0).hypot(p.1 - c.1) - c.2).abs() < tol {
             support += 1;
-            let a = (p.1 - c.1)
-                .atan2(p.0 - c.0)
-                .rem_euclid(std::f64::consts::TAU);
-            octants[((a / std::f64::consts::TAU * 8.0) as usize).min(7)] = true;
+            octants[octant(*p, (c.0, c.1))] = true;
         }
     }
     Some(CircleFit {
@@ -349,6 +346,15 @@ fn robust_circle(pts: &[(f64, f64)], start: (f64, f64, f64), r: f64) -> Option<C
         coverage: octants.iter().filter(|o| **o).count() as u32,
         support,
     })
+}
+
+/// The octant (0..8, counter-clockwise in image angles from +u) of point
+/// `p` seen from `c`.
+pub(crate) fn octant(p: (f64, f64), c: (f64, f64)) -> usize {
+    let a = (p.1 - c.1)
+        .atan2(p.0 - c.0)
+        .rem_euclid(std::f64::consts::TAU);
+    ((a / std::f64::consts::TAU * 8.0) as usize).min(7)
 }
 
 /// Tukey's biweight of each point's distance from circle `c` (u, v,
@@ -535,6 +541,19 @@ pub(super) fn surely_outside(q: f64, lo: f64, hi: f64) -> bool {
     (lo > 0.0 && q < lo * lo * (1.0 - 1e-9)) || q > hi * hi * (1.0 + 1e-9)
 }
 
+/// Whether a point at squared distance `q` lies in the annulus `lo..=hi`
+/// as `hypot` would have it, where that is certain from `q` (margins as
+/// in [`surely_outside`]; `lo` <= 0: no inner bound); `None` near a bound,
+/// for `hi` <= 0 and for NaN, where `hypot` must decide.
+pub(super) fn surely_in_annulus(q: f64, lo: f64, hi: f64) -> Option<bool> {
+    if surely_outside(q, lo, hi) {
+        return Some(false);
+    }
+    let above_lo = lo <= 0.0 || q > lo * lo * (1.0 + 1e-9);
+    let below_hi = hi > 0.0 && q < hi * hi * (1.0 - 1e-9);
+    (above_lo && below_hi).then_some(true)
+}
+
 /// `dx.hypot(dy).partial_cmp(&r)`, from the squared distance where that is
 /// certain (margins as in [`surely_outside`]): the libm call only near the
 /// circle or for non-finite input.
@@ -691,7 +710,7 @@ pub fn empty_pots(
         if disc_share(w, h, (cx, cy), 0.6 * cr, |i| is_soil(colours, i)) < MIN_SOIL_SHARE {
             continue;
         }
-        let full = [(cx + 0.5) * sx - 0.5, (cy + 0.5) * sy - 0.5];
+        let full = super::measure::work_to_full((sx, sy), cx, cy);
         if plants_full
             .iter()
             .any(|p| (p[0] - full[0]).hypot(p[1] - full[1]) < 1.3 * r * s)
