@@ -175,8 +175,7 @@ pub fn merge(views: &[View], p: &MergeParams) -> PlantMap {
         .iter()
         .zip(plants)
         .filter_map(|(c, m)| {
-            let scrap = single_view(&obs, c) && m.canopy_radius_mm < SCRAP_CANOPY * m.pot_radius_mm;
-            (confirmed(views, &obs, c, p) && !scrap).then_some(m)
+            (confirmed(views, &obs, c, p) && !scrap(views, &obs, c, m.position.x, p)).then_some(m)
         })
         .collect();
     // Reading order: along the belt (y), then across it (z).
@@ -280,10 +279,25 @@ fn single_view(obs: &[Obs], members: &[usize]) -> bool {
 }
 
 /// A plant seen in one view with a canopy radius under this fraction of its
-/// rim's radius is a scrap of a neighbour's canopy, not a plant (the map
-/// floors canopies at half the rim's radius; the smallest rendered ones
-/// are 0.76 of it).
+/// rim's radius is a scrap of a neighbour's canopy, not a plant (the
+/// smallest rendered canopies are 0.76 of their rim).
 const SCRAP_CANOPY: f64 = 0.55;
+
+/// Whether a cluster is such a scrap (see [`SCRAP_CANOPY`]): one view, and
+/// each of its detections' canopy radius, in mm at the rim height `x`,
+/// under the fraction of its rim's (the fitted one, else the expected
+/// one). Judged on the detections, before the map floors canopies at half
+/// the rim.
+fn scrap(views: &[View], obs: &[Obs], members: &[usize], x: f64, p: &MergeParams) -> bool {
+    single_view(obs, members)
+        && members.iter().all(|&i| {
+            let v = &views[obs[i].view];
+            let d = &v.detections.plants[obs[i].plant];
+            let s = local_scale(&v.camera, d.center_px, x).unwrap_or(0.6);
+            let rim_mm = d.pot_radius_px.map_or(p.pot_radius_mm, |r| r * s);
+            d.canopy_radius_px * s < SCRAP_CANOPY * rim_mm
+        })
+}
 
 /// How near (in gates) another view's plant must be to confirm a plant
 /// seen in one view only.
