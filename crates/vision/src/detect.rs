@@ -407,6 +407,7 @@ impl Detector {
         } else {
             self.edges.update(bgr, r_work * s)?;
         }
+        self.edges.mark_off_canopy(&masks, (sx, sy))?;
         let edges = &self.edges;
         let t_edges = t0.elapsed();
         let circles = pot::rim_candidates(&self.small, r_work)?;

@@ -59,7 +59,22 @@ pub struct RimEdges {
     pts: Vec<EdgePoint>,
     /// Where each row's points start in `pts` (`h + 1` entries).
     row_start: Vec<usize>,
+    /// The points of `pts` off a canopy interior (see
+    /// [`RimEdges::mark_off_canopy`]) and where each row's start, with the
+    /// mask and grid they were found for.
+    off_canopy: Option<OffCanopy>,
     buf: [Mat; 6],
+}
+
+/// The edge points off one canopy interior, found once per frame: each of
+/// the frame's rim fits tested its window's points against the mask, and
+/// the windows overlap (17 fits a frame on the 1280 x 960 bench frames).
+struct OffCanopy {
+    /// The mask's data address and size, and the edge-to-mask scales'
+    /// bits: the fits take these points only for the same mask and grid.
+    key: (usize, usize, usize, u64, u64),
+    pts: Vec<EdgePoint>,
+    row_start: Vec<usize>,
 }
 
 /// An edge pixel of [`RimEdges`]: its column and unit gradient.
@@ -134,6 +149,7 @@ impl RimEdges {
             gx.data_typed::<i16>()?,
             gy.data_typed::<i16>()?,
         );
+        self.off_canopy = None;
         self.pts.clear();
         self.row_start.clear();
         for y in 0..self.h {
@@ -155,6 +171,36 @@ impl RimEdges {
             }
         }
         self.row_start.push(self.pts.len());
+        Ok(())
+    }
+
+    /// Find once the edge points that the rim fits with masks `m` keep
+    /// (those off `m`'s canopy interior, see [`refine_centre`]), for a
+    /// working frame `sx` x `sy` full-resolution px per px; fits with
+    /// other masks test their points themselves.
+    pub fn mark_off_canopy(&mut self, m: &Masks, (sx, sy): (f64, f64)) -> Result<(), DetectError> {
+        let c = m.canopy_interior.data_bytes()?;
+        let (cw, ch) = (
+            m.canopy_interior.cols().max(0) as usize,
+            m.canopy_interior.rows().max(0) as usize,
+        );
+        let (ex, ey) = (self.scale / sx, self.scale / sy);
+        let key = (c.as_ptr() as usize, cw, ch, ex.to_bits(), ey.to_bits());
+        let mut off = OffCanopy {
+            key,
+            pts: Vec::with_capacity(self.pts.len()),
+            row_start: Vec::with_capacity(self.h + 1),
+        };
+        for y in 0..self.h {
+            off.row_start.push(off.pts.len());
+            for p in &self.pts[self.row_start[y]..self.row_start[y + 1]] {
+                if !near_canopy(c, cw, ch, (ex, ey), p.x as f64, y as f64) {
+                    off.pts.push(*p);
+                }
+            }
+        }
+        off.row_start.push(off.pts.len());
+        self.off_canopy = Some(off);
         Ok(())
     }
 
@@ -207,7 +253,7 @@ pub(crate) fn fit_rim(
     if x1 - x0 < 8 || y1 - y0 < 8 {
         return Ok(None);
     }
-    let canopy = match m {
+    let mut canopy = match m {
         Some(m) => Some((
             m.canopy_interior.data_bytes()?,
             m.canopy_interior.cols() as usize,
@@ -217,23 +263,25 @@ pub(crate) fn fit_rim(
     };
     // Edge-image px to working px (the canopy mask's grid).
     let (ex, ey) = (im.scale / sx, im.scale / sy);
+    // The points already found off this canopy, when they were.
+    let (pts, row_start) = match (&canopy, &im.off_canopy) {
+        (Some((c, cw, ch)), Some(off))
+            if off.key == (c.as_ptr() as usize, *cw, *ch, ex.to_bits(), ey.to_bits()) =>
+        {
+            canopy = None;
+            (&off.pts, &off.row_start)
+        }
+        _ => (&im.pts, &im.row_start),
+    };
     // Edge pixels off the canopy, with their unit gradient.
     let mut edge_pts: Vec<(f64, f64, f64, f64)> = Vec::new();
     for ly in y0 as usize..=y1 as usize {
-        let row = &im.pts[im.row_start[ly]..im.row_start[ly + 1]];
+        let row = &pts[row_start[ly]..row_start[ly + 1]];
         let from = row.partition_point(|p| p.x < x0 as usize);
         for p in row[from..].iter().take_while(|p| p.x <= x1 as usize) {
             let (u, vv) = (p.x as f64, ly as f64);
             if let Some((c, cw, ch)) = canopy {
-                let cx = (((u + 0.5) * ex) as usize).min(cw - 1);
-                let cy = (((vv + 0.5) * ey) as usize).min(ch - 1);
-                let near = |x: usize, y: usize| c[y * cw + x] != 0;
-                if near(cx, cy)
-                    || near(cx.saturating_sub(1), cy)
-                    || near((cx + 1).min(cw - 1), cy)
-                    || near(cx, cy.saturating_sub(1))
-                    || near(cx, (cy + 1).min(ch - 1))
-                {
+                if near_canopy(c, cw, ch, (ex, ey), u, vv) {
                     continue;
                 }
             }
@@ -302,6 +350,20 @@ pub(crate) fn fit_rim(
         support,
         support_frac: support as f64 / (std::f64::consts::TAU * c.2).max(1.0),
     }))
+}
+
+/// Whether the edge pixel (`u`, `v`) falls on a canopy interior `c` (`cw`
+/// x `ch`, working px; `ex`, `ey` edge-image px to working px) or next to
+/// it (its four neighbours).
+fn near_canopy(c: &[u8], cw: usize, ch: usize, (ex, ey): (f64, f64), u: f64, v: f64) -> bool {
+    let cx = (((u + 0.5) * ex) as usize).min(cw - 1);
+    let cy = (((v + 0.5) * ey) as usize).min(ch - 1);
+    let near = |x: usize, y: usize| c[y * cw + x] != 0;
+    near(cx, cy)
+        || near(cx.saturating_sub(1), cy)
+        || near((cx + 1).min(cw - 1), cy)
+        || near(cx, cy.saturating_sub(1))
+        || near(cx, (cy + 1).min(ch - 1))
 }
 
 /// A robust circle fit and its support.
