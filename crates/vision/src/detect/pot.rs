@@ -447,84 +447,22 @@ fn vote(pts: &[(f64, f64, f64, f64)], guess: [f64; 2], r: f64) -> Option<([f64; 
     let mut acc = vec![0.0f32; n * n];
     let (r_lo, r_hi) = ((0.65 * r).floor() as i32, (1.35 * r).ceil() as i32);
     // A centre `c` falls in the accumulator when `0 <= c` and `round(c) <
-    // n`, that is `c < n - 0.5`: tested first, so that only the votes that
-    // land are rounded, and by hand (`f64::round` is a libm call on the
-    // baseline x86-64 target; for `0 <= c < n` this is the same rounding,
-    // half away from zero). The voting was a third of the rim fit's time.
+    // n`, that is `c < n - 0.5`.
     let lim = n as f64 - 0.5;
-    // Through i32 without the saturating cast's checks (between f64 and
-    // u64 that target converts with a branchy sequence): the caller has
-    // checked `0 <= c < n - 0.5`, and n is small.
-    let round = |c: f64| -> usize {
-        debug_assert!((0.0..lim).contains(&c));
-        // SAFETY: `c` is finite and in [0, n), so it fits an i32.
-        let t: i32 = unsafe { c.to_int_unchecked() };
-        (if c - f64::from(t) >= 0.5 {
-            t.wrapping_add(1)
-        } else {
-            t
-        }) as usize
-    };
     let rho0 = r_lo.max(1);
     let ws: Vec<f32> = (rho0..=r_hi)
         .map(|rho| (1.0 / f64::from(rho)) as f32)
         .collect();
-    // The radii at which a ray `c0 + a rho` (one coordinate) is inside
-    // `[0, lim)`, widened by 2 (the test below decides; this only skips
-    // radii far from landing); `None` when never.
-    let inside = |c0: f64, a: f64| -> Option<(f64, f64)> {
-        if a == 0.0 {
-            (0.0..lim).contains(&c0).then_some((f64::MIN, f64::MAX))
-        } else if a.abs() < 1e-6 {
-            Some((f64::MIN, f64::MAX))
-        } else {
-            let (t0, t1) = (-c0 / a, (lim - c0) / a);
-            Some((t0.min(t1) - 2.0, t0.max(t1) + 2.0))
-        }
+    let grid = VoteGrid {
+        ox,
+        oy,
+        reach,
+        n,
+        lim,
+        rho0,
+        r_hi,
     };
-    // Only cells within `reach + sqrt 2` of the accumulator's centre are
-    // ever read (the search disc and its 3 x 3 sums), and a vote lands in
-    // a cell within 0.71 of its centre: votes farther than `reach + 3`
-    // from the centre cannot count, so each ray is clipped to that disc
-    // (widened by 1 for the rounding), which spares the square's corners
-    // (a fifth of the votes).
-    let r_read = reach + 3.0;
-    for &(u, v, g0, g1) in pts {
-        let (px, py) = (u - ox - reach, v - oy - reach);
-        let ss = g0 * g0 + g1 * g1;
-        let pq = px * px + py * py - r_read * r_read;
-        for sgn in [-1.0, 1.0] {
-            let (Some(ix), Some(iy)) = (inside(u - ox, sgn * g0), inside(v - oy, sgn * g1)) else {
-                continue;
-            };
-            // |p + t s|^2 <= r_read^2 for t in [t0, t1], s = sgn g.
-            let b = sgn * (px * g0 + py * g1);
-            let disc = b * b - ss * pq;
-            if !(disc >= 0.0 && ss > 0.5) {
-                continue;
-            }
-            let sq = disc.sqrt();
-            let (t0, t1) = ((-b - sq) / ss - 1.0, (-b + sq) / ss + 1.0);
-            let lo = ix.0.max(iy.0).max(t0).max(f64::from(rho0)).ceil() as i32;
-            let hi = ix.1.min(iy.1).min(t1).min(f64::from(r_hi)).floor() as i32;
-            // Along the ray the centre moves monotonically: once in the
-            // accumulator and out again, it stays out. (No cell gets votes
-            // from both senses of one point, so the sums add in the same
-            // order as one sense after the other at each radius would.)
-            let mut was_in = false;
-            for rho in lo..=hi {
-                let w = ws[(rho - rho0) as usize];
-                let rho = f64::from(rho);
-                let (cx, cy) = (u + sgn * rho * g0 - ox, v + sgn * rho * g1 - oy);
-                if (0.0..lim).contains(&cx) && (0.0..lim).contains(&cy) {
-                    acc[round(cy).wrapping_mul(n).wrapping_add(round(cx))] += w;
-                    was_in = true;
-                } else if was_in {
-                    break;
-                }
-            }
-        }
-    }
+    cast_votes(pts, &grid, &ws, &mut acc);
     // 3x3 box smoothing, then the best cell inside the search disc.
     let mut best = (0.0f32, 0usize, 0usize);
     // A row's 3 x 3 sums at once (`sums[ix - 1]`), each added in the order
@@ -592,6 +530,140 @@ fn vote(pts: &[(f64, f64, f64, f64)], guess: [f64; 2], r: f64) -> Option<([f64; 
         return None;
     }
     Some((c, f64::from(r_lo) + bi as f64))
+}
+
+/// The accumulator of [`vote`]: `n` x `n` cells from (`ox`, `oy`) (edge
+/// px), a centre `c` landing in the cell `round(c - o)` when `0 <= c - o <
+/// lim`; radii `rho0..=r_hi` (their weights in [`cast_votes`]' `ws`);
+/// only cells within `reach` (and their 3 x 3 sums) are read.
+struct VoteGrid {
+    ox: f64,
+    oy: f64,
+    reach: f64,
+    n: usize,
+    lim: f64,
+    rho0: i32,
+    r_hi: i32,
+}
+
+/// The votes of [`vote`] into `acc`. With AVX2 where the CPU has it: the
+/// same arithmetic (no fused operations), so the same sums, in wider
+/// vectors (the votes were a sixth of the frame's time).
+fn cast_votes(pts: &[(f64, f64, f64, f64)], g: &VoteGrid, ws: &[f32], acc: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2.
+        unsafe { cast_votes_avx2(pts, g, ws, acc) };
+        return;
+    }
+    cast_votes_with(pts, g, ws, acc);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn cast_votes_avx2(pts: &[(f64, f64, f64, f64)], g: &VoteGrid, ws: &[f32], acc: &mut [f32]) {
+    cast_votes_with(pts, g, ws, acc);
+}
+
+#[inline(always)]
+fn cast_votes_with(pts: &[(f64, f64, f64, f64)], g: &VoteGrid, ws: &[f32], acc: &mut [f32]) {
+    let &VoteGrid {
+        ox,
+        oy,
+        reach,
+        n,
+        lim,
+        rho0,
+        r_hi,
+    } = g;
+    // Through i32 without the saturating cast's checks (between f64 and
+    // u64 the baseline target converts with a branchy sequence): `c` is
+    // 0 or in `[0, n - 0.5)` (see below), and n is small.
+    let round = |c: f64| -> u32 {
+        // SAFETY: `c` is finite and in [0, n), so it fits an i32.
+        let t: i32 = unsafe { c.to_int_unchecked() };
+        t.wrapping_add(i32::from(c - f64::from(t) >= 0.5)) as u32
+    };
+    // The radii at which a ray `c0 + rho a` (one coordinate; `ra` is `1 /
+    // a`) is inside `[0, lim)`, widened by 2: the test of each vote
+    // decides, this only skips radii far from landing (so a reciprocal,
+    // whose rounding is far below the widening, serves); `None` when never.
+    let inside = |c0: f64, a: f64, ra: f64| -> Option<(f64, f64)> {
+        if a == 0.0 {
+            (0.0..lim).contains(&c0).then_some((f64::MIN, f64::MAX))
+        } else if a.abs() < 1e-6 {
+            Some((f64::MIN, f64::MAX))
+        } else {
+            let (t0, t1) = (-c0 * ra, (lim - c0) * ra);
+            Some((t0.min(t1) - 2.0, t0.max(t1) + 2.0))
+        }
+    };
+    // Only cells within `reach + sqrt 2` of the accumulator's centre are
+    // ever read (the search disc and its 3 x 3 sums), and a vote lands in
+    // a cell within 0.71 of its centre: votes farther than `reach + 3`
+    // from the centre cannot count, so each ray is clipped to that disc
+    // (widened by 1 for the rounding, far above that of the reciprocal),
+    // which spares the square's corners (a fifth of the votes).
+    let r_read = reach + 3.0;
+    // One ray's cells (`u32::MAX`: off the accumulator), found first in a
+    // pass that vectorises, then added to in order of the radius.
+    let mut cells = vec![u32::MAX; ws.len()];
+    let nn = n as u32;
+    for &(u, v, g0, g1) in pts {
+        let (px, py) = (u - ox - reach, v - oy - reach);
+        let ss = g0 * g0 + g1 * g1;
+        let pq = px * px + py * py - r_read * r_read;
+        let (rg0, rg1, rss) = (1.0 / g0, 1.0 / g1, 1.0 / ss);
+        for sgn in [-1.0, 1.0] {
+            let (Some(ix), Some(iy)) = (
+                inside(u - ox, sgn * g0, sgn * rg0),
+                inside(v - oy, sgn * g1, sgn * rg1),
+            ) else {
+                continue;
+            };
+            // |p + t s|^2 <= r_read^2 for t in [t0, t1], s = sgn g.
+            let b = sgn * (px * g0 + py * g1);
+            let disc = b * b - ss * pq;
+            if !(disc >= 0.0 && ss > 0.5) {
+                continue;
+            }
+            let sq = disc.sqrt();
+            let (t0, t1) = ((-b - sq) * rss - 1.0, (-b + sq) * rss + 1.0);
+            let lo = ix.0.max(iy.0).max(t0).max(f64::from(rho0)).ceil() as i32;
+            let hi = ix.1.min(iy.1).min(t1).min(f64::from(r_hi)).floor() as i32;
+            if lo > hi {
+                continue;
+            }
+            // Within `rho0..=r_hi`: at most `ws.len()` radii.
+            let (m, first) = ((hi - lo + 1) as usize, (lo - rho0) as usize);
+            for (k, cell) in cells[..m].iter_mut().enumerate() {
+                // (Wrapping: `lo + k <= r_hi`; the overflow checks of the
+                // dev profile would keep the loop from vectorising.)
+                let rho = f64::from(lo.wrapping_add(k as i32));
+                let (cx, cy) = (u + sgn * rho * g0 - ox, v + sgn * rho * g1 - oy);
+                // A centre `c` falls in the accumulator when `0 <= c` and
+                // `round(c) < n`, that is `c < n - 0.5`; rounded by hand
+                // (`f64::round` is a libm call on the baseline x86-64
+                // target; for `0 <= c < n` this is the same rounding, half
+                // away from zero), and only where it lands. Without
+                // branches, so that the loop vectorises.
+                let land = (cx >= 0.0) & (cx < lim) & (cy >= 0.0) & (cy < lim);
+                let (x, y) = (if land { cx } else { 0.0 }, if land { cy } else { 0.0 });
+                let at = round(y).wrapping_mul(nn).wrapping_add(round(x));
+                *cell = if land { at } else { u32::MAX };
+            }
+            // Along the ray the centre moves monotonically, so the radii
+            // that land are one run, added in order as a loop over the
+            // radii would. (No cell gets votes from both senses of one
+            // point, so the sums add in the same order as one sense after
+            // the other at each radius would.)
+            for (&cell, &w) in cells[..m].iter().zip(&ws[first..first + m]) {
+                if cell != u32::MAX {
+                    acc[cell as usize] += w;
+                }
+            }
+        }
+    }
 }
 
 /// Whether a point at squared distance `q` is surely closer than `lo` or
@@ -800,6 +872,55 @@ pub fn empty_pots(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn votes_are_the_same_on_every_path() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        for r in [12.0f64, 40.0, 56.0, 83.3] {
+            let reach = 0.6 * r;
+            let n = (2.0 * reach).ceil() as usize + 1;
+            let (r_lo, r_hi) = ((0.65 * r).floor() as i32, (1.35 * r).ceil() as i32);
+            let rho0 = r_lo.max(1);
+            let ws: Vec<f32> = (rho0..=r_hi)
+                .map(|rho| (1.0 / f64::from(rho)) as f32)
+                .collect();
+            let g = VoteGrid {
+                ox: 100.25 - reach,
+                oy: 80.5 - reach,
+                reach,
+                n,
+                lim: n as f64 - 0.5,
+                rho0,
+                r_hi,
+            };
+            let pts: Vec<(f64, f64, f64, f64)> = (0..3000)
+                .map(|k| {
+                    let a: f64 = rng.gen_range(0.0..std::f64::consts::TAU);
+                    // Some axis-aligned gradients, as edges often have.
+                    let a = if k % 7 == 0 {
+                        (a / std::f64::consts::FRAC_PI_2).round() * std::f64::consts::FRAC_PI_2
+                    } else {
+                        a
+                    };
+                    (
+                        f64::from(rng.gen_range(0..200)),
+                        f64::from(rng.gen_range(0..160)),
+                        a.cos(),
+                        a.sin(),
+                    )
+                })
+                .collect();
+            let (mut a, mut b) = (vec![0.0f32; n * n], vec![0.0f32; n * n]);
+            cast_votes(&pts, &g, &ws, &mut a);
+            cast_votes_with(&pts, &g, &ws, &mut b);
+            assert!(a.iter().any(|x| *x > 0.0));
+            assert!(
+                a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()),
+                "r {r}"
+            );
+        }
+    }
 
     #[test]
     fn hypot_comparisons_are_those_of_hypot() {
