@@ -27,6 +27,7 @@
 
 pub mod baseline;
 pub mod hidden;
+pub mod lattice;
 pub mod masks;
 pub mod measure;
 pub mod overlay;

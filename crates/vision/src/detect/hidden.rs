@@ -13,6 +13,7 @@
 
 use opencv::prelude::*;
 
+use super::lattice::Lattice;
 use super::masks::Masks;
 use super::measure::{self, SECTORS};
 use super::{parallax, pot, DetectError, DetectParams, PlantDetection};
@@ -30,6 +31,18 @@ const MIN_SUPPORT: f64 = 0.25;
 const MIN_INNER_CANOPY: f64 = 0.4;
 /// No plant found within this many pot radii of the rim.
 const SEPARATION: f64 = 1.3;
+/// A node of the pot grid (see [`Lattice`]) predicts a pot within a tenth
+/// of the pitch, a stronger prior than a Hough circle, so a rim fitted from
+/// one needs less: 4 octants, 0.15 edge points per pixel, canopy over 30 %
+/// of the inner half, and the fit within 0.6 pot radii of the node (of
+/// 3-5, 0.15-0.25, 0.3-0.4 and 0.5-0.6 on the fixtures, five standard and
+/// five held-out seeds: recall 0.924 -> 0.927, 0.906 -> 0.912 and 0.887
+/// -> 0.890 over the nodes alone at the hidden plants' own thresholds,
+/// precision within 0.001).
+const NODE_MIN_OCTANTS: u32 = 4;
+const NODE_MIN_SUPPORT: f64 = 0.15;
+const NODE_MIN_INNER_CANOPY: f64 = 0.3;
+const NODE_MAX_SHIFT: f64 = 0.6;
 /// How far (pot radii) a hidden plant's canopy may reach from its stem.
 pub const REACH: f64 = 2.2;
 
@@ -52,13 +65,24 @@ pub struct Frame<'a> {
 }
 
 /// The plants whose rim shows under a neighbour's canopy, given the
-/// frame's rim candidates and the stems already found (full-res px).
+/// frame's rim candidates, the pot grid when one was fitted (its nodes are
+/// candidates too) and the stems already found (full-res px).
 pub fn under_canopy(
     f: &Frame<'_>,
     circles: &[(f64, f64, f64)],
+    grid: Option<&Lattice>,
     found: &[[f64; 2]],
 ) -> Result<Vec<PlantDetection>, DetectError> {
-    let rims = search(f, circles, found)?;
+    let mut candidates: Vec<(f64, f64, f64, bool)> =
+        circles.iter().map(|&(x, y, r)| (x, y, r, false)).collect();
+    if let Some(grid) = grid {
+        let [fw, fh] = f.edges.frame_size;
+        for q in grid.nodes_in(fw, fh) {
+            let (x, y) = measure::full_to_work(f.scale, q);
+            candidates.push((x, y, f.r, true));
+        }
+    }
+    let rims = search(f, &candidates, found)?;
     let mut stems: Vec<[f64; 2]> = found.to_vec();
     stems.extend(rims.iter().map(|rim| rim.center));
     rims.iter()
@@ -68,7 +92,7 @@ pub fn under_canopy(
 
 fn search(
     f: &Frame<'_>,
-    circles: &[(f64, f64, f64)],
+    circles: &[(f64, f64, f64, bool)],
     found: &[[f64; 2]],
 ) -> Result<Vec<pot::Rim>, DetectError> {
     let m = f.masks;
@@ -81,24 +105,31 @@ fn search(
         list.iter().any(|p| (p[0] - q[0]).hypot(p[1] - q[1]) < d)
     };
     let mut out: Vec<pot::Rim> = Vec::new();
-    for &(cx, cy, cr) in circles {
-        if covered((cx, cy), 0.5 * cr) <= MIN_INNER_CANOPY {
+    for &(cx, cy, cr, node) in circles {
+        let (octants, support, inner) = if node {
+            (NODE_MIN_OCTANTS, NODE_MIN_SUPPORT, NODE_MIN_INNER_CANOPY)
+        } else {
+            (MIN_OCTANTS, MIN_SUPPORT, MIN_INNER_CANOPY)
+        };
+        if covered((cx, cy), 0.5 * cr) <= inner {
             continue;
         }
         let full = measure::work_to_full(f.scale, cx, cy);
         if near(full, found, SEPARATION * f.r * s) {
             continue;
         }
-        let Some(rim) = pot::fit_rim(f.edges, Some(m), full, f.r * s, (sx, sy), MIN_OCTANTS)?
-        else {
+        let Some(rim) = pot::fit_rim(f.edges, Some(m), full, f.r * s, (sx, sy), octants)? else {
             continue;
         };
         let mid = measure::full_to_work(f.scale, rim.center);
         let taken = out
             .iter()
             .any(|o| (o.center[0] - rim.center[0]).hypot(o.center[1] - rim.center[1]) < f.r * s);
-        if rim.support_frac < MIN_SUPPORT
-            || covered(mid, 0.5 * rim.radius / s) <= MIN_INNER_CANOPY
+        if rim.support_frac < support
+            || (node
+                && (rim.center[0] - full[0]).hypot(rim.center[1] - full[1])
+                    > NODE_MAX_SHIFT * f.r * s)
+            || covered(mid, 0.5 * rim.radius / s) <= inner
             || near(rim.center, found, SEPARATION * f.r * s)
             || taken
         {
@@ -239,7 +270,7 @@ mod tests {
             k: 0.0,
             params: &params,
         };
-        let got = under_canopy(&f, &circles, &[[150.0, 150.0]]).unwrap();
+        let got = under_canopy(&f, &circles, None, &[[150.0, 150.0]]).unwrap();
         assert_eq!(got.len(), 1, "{got:?}");
         let p = &got[0];
         assert!(
@@ -248,7 +279,7 @@ mod tests {
         );
         assert!(p.pot_radius_px.is_some() && p.canopy_area_px > 0.0);
         // Found already: not again.
-        let none = under_canopy(&f, &circles, &[[150.0, 150.0], [262.0, 150.0]]).unwrap();
+        let none = under_canopy(&f, &circles, None, &[[150.0, 150.0], [262.0, 150.0]]).unwrap();
         assert!(none.is_empty(), "{none:?}");
     }
 }

@@ -7,6 +7,7 @@ use opencv::core::{self, Mat, Point, Rect, Vector};
 use opencv::imgproc;
 use opencv::prelude::*;
 
+use super::lattice::Lattice;
 use super::masks::Masks;
 use super::segment::Segmentation;
 use super::{hidden, parallax, pot};
@@ -173,13 +174,14 @@ pub fn measure_all(
             *rim = None;
         }
     }
-    let mut out = Vec::new();
+    // The pot grid through the rim-fitted stems (see `lattice`).
+    let anchors: Vec<[f64; 2]> = rims.iter().flatten().map(|f| f.center).collect();
+    let grid = Lattice::fit(&anchors, r_frame);
+    // Each plant's stem: its rim, else where its canopy puts it.
+    let mut stems: Vec<Stem> = Vec::with_capacity(kept.len());
     for (i, &k) in kept.iter().enumerate() {
         let a = &acc[k];
-        let seed = &seg.seeds[k];
-        let label = seed.label;
-        let (ccx, ccy) = (a.sx / a.area, a.sy / a.area);
-        let (center, pot_r) = match rims[i] {
+        stems.push(match rims[i] {
             Some(c) => (c.center, Some(c.radius)),
             None => {
                 // Half way to where the canopy's free boundary puts the
@@ -194,6 +196,7 @@ pub fn measure_all(
                 let g = guesses[i];
                 let gw = full_to_work((sx, sy), g);
                 let r0 = (a.area / std::f64::consts::PI).sqrt().max(r);
+                let label = seg.seeds[k].label;
                 match free_arc_centre(labels, canopy, label, a, (w, h), (gw.0, gw.1, r0), r) {
                     Some((cx, cy)) => {
                         let q = parallax::toward_stem(to_full(cx, cy), pp, k_frame);
@@ -208,7 +211,26 @@ pub fn measure_all(
                     None => (g, None),
                 }
             }
-        };
+        });
+    }
+    // The canopy-placed stems move to the grid's nodes, unless the grid
+    // disagrees with them as a whole (see `grid_agrees`).
+    let grid = grid.filter(|g| grid_agrees(g, &stems, r_frame));
+    if let Some(g) = &grid {
+        let frame = (edges, m, r_frame, (sx, sy));
+        for st in stems.iter_mut().filter(|st| st.1.is_none()) {
+            if let Some(q) = stem_on_grid(g, st.0, &anchors, frame)? {
+                *st = q;
+            }
+        }
+    }
+    let mut out = Vec::new();
+    for (i, &k) in kept.iter().enumerate() {
+        let a = &acc[k];
+        let seed = &seg.seeds[k];
+        let label = seed.label;
+        let (ccx, ccy) = (a.sx / a.area, a.sy / a.area);
+        let (center, pot_r) = stems[i];
         let (cwx, cwy) = full_to_work((sx, sy), center);
         // Canopy extent per sector about the plant's axis at the leaves'
         // mean height (the stem raised by the frame's parallax), as the
@@ -278,7 +300,12 @@ pub fn measure_all(
         params: p,
     };
     let found: Vec<[f64; 2]> = out.iter().map(|d| d.center_px).collect();
-    out.extend(hidden::under_canopy(&frame, circles, &found)?);
+    out.extend(hidden::under_canopy(
+        &frame,
+        circles,
+        grid.as_ref(),
+        &found,
+    )?);
     join_split_canopies(&mut out, r * s);
     Ok(out)
 }
@@ -351,6 +378,80 @@ fn join_split_canopies(plants: &mut Vec<PlantDetection>, r: f64) {
         a.confidence = a.confidence.max(b.confidence);
         plants.remove(gone);
     }
+}
+
+/// A canopy-placed stem nearer than this many rim radii to a node of the
+/// pot grid moves to the node. Nodes predict stems better than the canopy
+/// (in a Python replay over the fixtures and seven other sets, 0.30 -> 0.19
+/// pot radii at the median over the 219 stems within 1.3 radii of one);
+/// of 0.9-1.5, 1.2 did best. With the grid's nodes as candidates for
+/// hidden plants and the agreement test, on the fixtures, five standard
+/// and five held-out seeds: recall 0.921 -> 0.927, 0.896 -> 0.911 and
+/// 0.888 -> 0.890; precision 0.948 -> 0.951, 0.931 -> 0.933 and 0.959 ->
+/// 0.956; centre medians 7.6 -> 7.2, 8.6 -> 8.2 and 6.5 -> 5.8 mm.
+const LATTICE_SNAP: f64 = 1.2;
+
+/// A grid whose nodes sit, on the median, farther than this many rim radii
+/// from the canopy-placed stems near them is off as a whole. At 0.6 the
+/// brassica tray of `../shared/real-images` put a row of plants out of
+/// their cells; at 0.5 none, and the renders lose nothing against no test
+/// (0.35 cost 0.003-0.004 of recall on the fixtures and five seeds).
+const GRID_BIAS_MAX: f64 = 0.5;
+
+/// Whether the canopy-placed stems within [`LATTICE_SNAP`] of a node agree
+/// with `grid`: their offsets to the nodes, per axis, have a median under
+/// [`GRID_BIAS_MAX`] rim radii (with fewer than three such stems it is not
+/// questioned). Anchors biased in one direction (the square cells of a
+/// real tray, where rims fit to a cell's side) put every node of the rows
+/// beyond them off by the same amount; on a pallet the stems' own errors
+/// point every way.
+fn grid_agrees(grid: &Lattice, stems: &[Stem], r_frame: f64) -> bool {
+    let offsets: Vec<[f64; 2]> = stems
+        .iter()
+        .filter(|st| st.1.is_none())
+        .map(|st| {
+            let q = grid.nearest_node(st.0);
+            [q[0] - st.0[0], q[1] - st.0[1]]
+        })
+        .filter(|d| d[0].hypot(d[1]) <= LATTICE_SNAP * r_frame)
+        .collect();
+    if offsets.len() < 3 {
+        return true;
+    }
+    let median = |k: usize| {
+        let mut v: Vec<f64> = offsets.iter().map(|d| d[k]).collect();
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    median(0).hypot(median(1)) <= GRID_BIAS_MAX * r_frame
+}
+
+/// A stem point (full-res px) and its rim's radius when one was fitted.
+type Stem = ([f64; 2], Option<f64>);
+
+/// Where the pot grid puts a stem the canopy placed at `c` (full-res px):
+/// the nearest node of `grid`, when it is within [`LATTICE_SNAP`] rim radii
+/// and no rim-fitted stem (`anchors`) holds it; there the rim is looked for
+/// once more under the trust rule. `None` leaves the stem where it is.
+fn stem_on_grid(
+    grid: &Lattice,
+    c: [f64; 2],
+    anchors: &[[f64; 2]],
+    (edges, m, r_frame, scale): (&pot::RimEdges, &Masks, f64, (f64, f64)),
+) -> Result<Option<Stem>, DetectError> {
+    let node = grid.nearest_node(c);
+    let dist = |p: [f64; 2]| (p[0] - node[0]).hypot(p[1] - node[1]);
+    if dist(c) > LATTICE_SNAP * r_frame || anchors.iter().any(|&q| dist(q) < 0.5 * grid.pitch()) {
+        return Ok(None);
+    }
+    Ok(Some(
+        match pot::refine_centre(edges, m, node, r_frame, scale)?
+            .filter(|f| trusted(f, node, r_frame))
+        {
+            Some(f) => (f.center, Some(f.radius)),
+            None => (node, None),
+        },
+    ))
 }
 
 /// Whether a rim fitted from `guess` is believed: near it (see
