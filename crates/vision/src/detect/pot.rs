@@ -584,27 +584,17 @@ fn cast_votes_with(pts: &[(f64, f64, f64, f64)], g: &VoteGrid, ws: &[f32], acc: 
         let t: i32 = unsafe { c.to_int_unchecked() };
         t.wrapping_add(i32::from(c - f64::from(t) >= 0.5)) as u32
     };
-    // The radii at which a ray `c0 + rho a` (one coordinate; `ra` is `1 /
-    // a`) is inside `[0, lim)`, widened by 2: the test of each vote
-    // decides, this only skips radii far from landing (so a reciprocal,
-    // whose rounding is far below the widening, serves); `None` when never.
-    let inside = |c0: f64, a: f64, ra: f64| -> Option<(f64, f64)> {
-        if a == 0.0 {
-            (0.0..lim).contains(&c0).then_some((f64::MIN, f64::MAX))
-        } else if a.abs() < 1e-6 {
-            Some((f64::MIN, f64::MAX))
-        } else {
-            let (t0, t1) = (-c0 * ra, (lim - c0) * ra);
-            Some((t0.min(t1) - 2.0, t0.max(t1) + 2.0))
-        }
-    };
     // Only cells within `reach + sqrt 2` of the accumulator's centre are
     // ever read (the search disc and its 3 x 3 sums), and a vote lands in
     // a cell within 0.71 of its centre: votes farther than `reach + 3`
     // from the centre cannot count, so each ray is clipped to that disc
     // (widened by 1 for the rounding, far above that of the reciprocal),
-    // which spares the square's corners (a fifth of the votes).
+    // which spares the square's corners (a fifth of the votes). The clip
+    // only skips radii: the test of each vote decides where it lands (so
+    // the few radii between the disc and the square's sides are tested
+    // rather than clipped, which cost more per ray than they do).
     let r_read = reach + 3.0;
+    let (rho0_f, r_hi_f) = (f64::from(rho0), f64::from(r_hi));
     // One ray's cells (`u32::MAX`: off the accumulator), found first in a
     // pass that vectorises, then added to in order of the radius.
     let mut cells = vec![u32::MAX; ws.len()];
@@ -613,24 +603,20 @@ fn cast_votes_with(pts: &[(f64, f64, f64, f64)], g: &VoteGrid, ws: &[f32], acc: 
         let (px, py) = (u - ox - reach, v - oy - reach);
         let ss = g0 * g0 + g1 * g1;
         let pq = px * px + py * py - r_read * r_read;
-        let (rg0, rg1, rss) = (1.0 / g0, 1.0 / g1, 1.0 / ss);
+        // |p + t s|^2 <= r_read^2 for t in [t0, t1], s = sgn g: the same
+        // discriminant for both senses.
+        let b1 = px * g0 + py * g1;
+        let disc = b1 * b1 - ss * pq;
+        if !(disc >= 0.0 && ss > 0.5) {
+            continue;
+        }
+        let (sq, rss) = (disc.sqrt(), 1.0 / ss);
         for sgn in [-1.0, 1.0] {
-            let (Some(ix), Some(iy)) = (
-                inside(u - ox, sgn * g0, sgn * rg0),
-                inside(v - oy, sgn * g1, sgn * rg1),
-            ) else {
-                continue;
-            };
-            // |p + t s|^2 <= r_read^2 for t in [t0, t1], s = sgn g.
-            let b = sgn * (px * g0 + py * g1);
-            let disc = b * b - ss * pq;
-            if !(disc >= 0.0 && ss > 0.5) {
-                continue;
-            }
-            let sq = disc.sqrt();
+            let b = sgn * b1;
             let (t0, t1) = ((-b - sq) * rss - 1.0, (-b + sq) * rss + 1.0);
-            let lo = ix.0.max(iy.0).max(t0).max(f64::from(rho0)).ceil() as i32;
-            let hi = ix.1.min(iy.1).min(t1).min(f64::from(r_hi)).floor() as i32;
+            // (Plain comparisons: no NaN here, `disc >= 0`.)
+            let lo = (if t0 > rho0_f { t0 } else { rho0_f }).ceil() as i32;
+            let hi = (if t1 < r_hi_f { t1 } else { r_hi_f }).floor() as i32;
             if lo > hi {
                 continue;
             }
