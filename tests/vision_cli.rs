@@ -208,13 +208,13 @@ fn eval_refuses_a_missing_folder_and_scores_the_committed_fixtures() {
         assert!(s.get(k).is_some(), "summary lacks {k}");
     }
     // Regression floors a little under what the committed fixtures score
-    // (2026-12-15, end of day: recall 0.921, precision 0.948, centre
-    // median 7.6 mm, canopy radius 4.5 %; see docs/vision.md); the laser
-    // spot meets its target.
+    // (2026-12-15, with the pot grid: recall 0.927, precision 0.951,
+    // centre median 7.2 mm, canopy radius 4.5 %; see docs/vision.md); the
+    // laser spot meets its target.
     assert!(s["laser_err_px"]["median"].as_f64().unwrap() <= 0.5, "{s}");
-    assert!(s["recall"].as_f64().unwrap() >= 0.91, "{s}");
-    assert!(s["precision"].as_f64().unwrap() >= 0.94, "{s}");
-    assert!(s["centre_err_mm"]["median"].as_f64().unwrap() <= 9.0, "{s}");
+    assert!(s["recall"].as_f64().unwrap() >= 0.92, "{s}");
+    assert!(s["precision"].as_f64().unwrap() >= 0.945, "{s}");
+    assert!(s["centre_err_mm"]["median"].as_f64().unwrap() <= 8.0, "{s}");
     assert!(
         s["canopy_radius_err_pct"]["median"].as_f64().unwrap() <= 5.5,
         "{s}"

@@ -229,6 +229,10 @@ pub struct FrameDetections {
     pub empty_pots: Vec<EmptyPot>,
     /// The laser spot, when one was found.
     pub laser_spot: Option<LaserSpot>,
+    /// The pot grid fitted to the rim-fitted stems, when one was (see
+    /// [`lattice`]).
+    #[serde(default)]
+    pub pot_grid: Option<lattice::Lattice>,
 }
 
 /// Read an image file as 8-bit BGR.
@@ -412,7 +416,7 @@ impl Detector {
         let edges = &self.edges;
         let t_edges = t0.elapsed();
         let circles = pot::rim_candidates(&self.small, r_work)?;
-        let mut plants = measure::measure_all(
+        let (mut plants, pot_grid) = measure::measure_all(
             edges,
             &masks,
             &seg,
@@ -506,6 +510,10 @@ impl Detector {
         for e in &mut empty_pots {
             shift(&mut e.center_px);
         }
+        let mut pot_grid = pot_grid;
+        if let Some(g) = &mut pot_grid {
+            shift(&mut g.origin);
+        }
         let mut laser_spot = laser_spot;
         if let Some(s) = &mut laser_spot {
             shift(&mut s.center_px);
@@ -517,6 +525,7 @@ impl Detector {
             plants,
             empty_pots,
             laser_spot,
+            pot_grid,
         })
     }
 }

@@ -648,6 +648,7 @@ mod tests {
                         plants,
                         empty_pots: vec![],
                         laser_spot: None,
+                        pot_grid: None,
                     },
                 }
             })

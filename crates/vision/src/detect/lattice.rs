@@ -18,6 +18,7 @@
 //! so a fit needs [`MIN_INLIERS`] of them to be believed.
 
 use nalgebra::{Matrix3, Vector3};
+use serde::{Deserialize, Serialize};
 
 /// Anchors near the nodes needed to believe a lattice: three fit any one.
 pub const MIN_INLIERS: usize = 4;
@@ -52,7 +53,7 @@ const MIN_SIN: f64 = 0.3;
 const MAX_ANCHORS: usize = 12;
 
 /// An affine lattice in the image: nodes at `origin + i a + j b` (px).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Lattice {
     /// One node (u, v) px.
     pub origin: [f64; 2],

@@ -56,7 +56,8 @@ impl Acc {
 /// Measure every seeded region, then add the plants under a neighbour's
 /// canopy found from the rim candidates `circles` (see [`hidden`]). `r` is
 /// the pot radius (working px) and `(sx, sy)` the per-axis
-/// working-to-full scales.
+/// working-to-full scales. Also the pot grid the stems were placed on,
+/// when one was fitted (full-res px, pixel centres at integers).
 pub fn measure_all(
     edges: &pot::RimEdges,
     m: &Masks,
@@ -65,7 +66,7 @@ pub fn measure_all(
     r: f64,
     (sx, sy): (f64, f64),
     p: &DetectParams,
-) -> Result<Vec<PlantDetection>, DetectError> {
+) -> Result<(Vec<PlantDetection>, Option<Lattice>), DetectError> {
     let s = 0.5 * (sx + sy);
     let (w, h) = (m.canopy.cols() as usize, m.canopy.rows() as usize);
     let labels = seg.labels.data_typed::<i32>()?;
@@ -307,7 +308,7 @@ pub fn measure_all(
         &found,
     )?);
     join_split_canopies(&mut out, r * s);
-    Ok(out)
+    Ok((out, grid))
 }
 
 /// A working-resolution pixel position in full-resolution px, for the
@@ -988,5 +989,43 @@ mod tests {
         ] {
             assert_eq!(sector_at(dx, dy), sector_of(dy.atan2(dx)), "{dx} {dy}");
         }
+    }
+
+    /// A square pallet grid of 180 px pitch with 60 px pots.
+    fn pallet_grid() -> Lattice {
+        let anchors = [
+            [100.0, 100.0],
+            [280.0, 100.0],
+            [460.0, 100.0],
+            [100.0, 280.0],
+            [460.0, 280.0],
+        ];
+        Lattice::fit(&anchors, 60.0).expect("a grid")
+    }
+
+    #[test]
+    fn grid_agrees_unless_its_nodes_are_off_as_a_whole() {
+        let grid = pallet_grid();
+        // Canopy-placed stems off their nodes every way: the grid holds.
+        let scattered: Vec<Stem> = [
+            [300.0, 290.0],
+            [270.0, 460.0],
+            [95.0, 470.0],
+            [470.0, 450.0],
+        ]
+        .iter()
+        .map(|&c| (c, None))
+        .collect();
+        assert!(grid_agrees(&grid, &scattered, 60.0));
+        // All 35 px below their nodes (0.58 rim radii): the grid is off.
+        let shifted: Vec<Stem> = [[280.0, 315.0], [100.0, 495.0], [280.0, 495.0]]
+            .iter()
+            .map(|&c| (c, None))
+            .collect();
+        assert!(!grid_agrees(&grid, &shifted, 60.0));
+        // Rim-fitted stems and fewer than three canopy-placed ones are not
+        // a vote.
+        let few: Vec<Stem> = vec![([280.0, 315.0], None), ([100.0, 495.0], Some(60.0))];
+        assert!(grid_agrees(&grid, &few, 60.0));
     }
 }

@@ -1,5 +1,6 @@
 //! Overlay pictures of a frame's detections: pots, canopy outlines, canopy
-//! radius, flowers, free directions, ids, the laser spot.
+//! radius, flowers, free directions, ids, the laser spot, the pot grid's
+//! nodes.
 
 use opencv::core::{Mat, Point, Scalar, Vector};
 use opencv::imgproc;
@@ -100,6 +101,20 @@ pub fn draw(bgr: &Mat, d: &FrameDetections, ids: &[String]) -> Result<Mat, Detec
             imgproc::LINE_AA,
             false,
         )?;
+    }
+    if let Some(g) = &d.pot_grid {
+        let grey = Scalar::new(200.0, 200.0, 200.0, 0.0);
+        for q in g.nodes_in(f64::from(d.width), f64::from(d.height)) {
+            imgproc::draw_marker(
+                &mut m,
+                pt(q),
+                grey,
+                imgproc::MARKER_DIAMOND,
+                6 * th,
+                th,
+                imgproc::LINE_AA,
+            )?;
+        }
     }
     if let Some(s) = &d.laser_spot {
         imgproc::draw_marker(
