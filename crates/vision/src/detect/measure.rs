@@ -216,7 +216,14 @@ pub fn measure_all(
     }
     // The canopy-placed stems move to the grid's nodes, unless the grid
     // disagrees with them as a whole (see `grid_agrees`).
+    let fitted = grid.is_some();
     let grid = grid.filter(|g| grid_agrees(g, &stems, r_frame));
+    tracing::debug!(
+        anchors = anchors.len(),
+        fitted,
+        agrees = grid.is_some(),
+        "pot grid"
+    );
     if let Some(g) = &grid {
         let frame = (edges, m, r_frame, (sx, sy));
         for st in stems.iter_mut().filter(|st| st.1.is_none()) {
