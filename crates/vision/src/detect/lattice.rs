@@ -421,6 +421,25 @@ mod tests {
             }
         }
 
+        /// Any anchors at all (scattered, repeated, non-finite) give a
+        /// lattice or none without panicking, and a frame holds a bounded
+        /// number of its nodes.
+        #[test]
+        fn any_anchors_are_handled(
+            pts in proptest::collection::vec(
+                (prop_oneof![-2000.0f64..2000.0, Just(f64::NAN), Just(f64::INFINITY), Just(0.0)],
+                 prop_oneof![-2000.0f64..2000.0, Just(f64::NAN), Just(0.0)]),
+                0..14),
+            r in prop_oneof![1.0f64..200.0, Just(f64::NAN), Just(0.0)],
+        ) {
+            let anchors: Vec<[f64; 2]> = pts.iter().map(|&(u, v)| [u, v]).collect();
+            if let Some(lat) = Lattice::fit(&anchors, r) {
+                prop_assert!(lat.inliers >= MIN_INLIERS);
+                prop_assert!(lat.pitch().is_finite() && lat.pitch() > 0.0);
+                prop_assert!(lat.nodes_in(1280.0, 960.0).len() <= 4096);
+            }
+        }
+
         /// The nearest node is a node, and no node of the neighbourhood is
         /// nearer.
         #[test]
