@@ -63,7 +63,8 @@ pub struct RimEdges {
     /// [`RimEdges::mark_off_canopy`]) and where each row's start, with the
     /// mask and grid they were found for.
     off_canopy: Option<OffCanopy>,
-    buf: [Mat; 6],
+    buf: [Mat; 5],
+    canny: Canny,
 }
 
 /// The edge points off one canopy interior, found once per frame: each of
@@ -99,7 +100,7 @@ impl RimEdges {
     /// `COLOR_BGR2GRAY` of the full-resolution frame).
     pub fn update_from_grey(&mut self, grey: &Mat, r: f64) -> Result<(), DetectError> {
         let f = (r / RIM_RADIUS_PX).floor().clamp(1.0, 4.0) as i32;
-        let [_, small, blur, edges, gx, gy] = &mut self.buf;
+        let [_, small, blur, gx, gy] = &mut self.buf;
         let full = grey;
         let grey = if f > 1 {
             imgproc::resize(
@@ -135,30 +136,28 @@ impl RimEdges {
                 core::BORDER_REPLICATE,
             )?;
         }
-        // Canny from these gradients: the same edges as from the image
-        // (its own Sobel is this one), without computing them again.
-        imgproc::canny_derivative(gx, gy, edges, 25.0, 70.0, true)?;
         // The frame's own width and height over the integer factor: the
         // edge image covers (w / f) f full-resolution pixels.
         self.scale = f64::from(full.cols()) / f64::from(blur.cols().max(1));
         self.frame_size = [f64::from(full.cols()), f64::from(full.rows())];
         self.w = blur.cols().max(0) as usize;
         self.h = blur.rows().max(0) as usize;
-        let (e, gx, gy) = (
-            edges.data_bytes()?,
-            gx.data_typed::<i16>()?,
-            gy.data_typed::<i16>()?,
-        );
+        let (gx, gy) = (gx.data_typed::<i16>()?, gy.data_typed::<i16>()?);
+        // Canny from these gradients: the same edges as from the image
+        // (its own Sobel is this one), without computing them again.
+        self.canny.run(gx, gy, self.w, self.h, 25.0, 70.0);
+        let e = &self.canny.map;
+        let pw = self.w + 2;
         self.off_canopy = None;
         self.pts.clear();
         self.row_start.clear();
         for y in 0..self.h {
             self.row_start.push(self.pts.len());
             let row = y * self.w;
-            for (x, _) in e[row..row + self.w]
+            for (x, _) in e[(y + 1) * pw + 1..(y + 1) * pw + 1 + self.w]
                 .iter()
                 .enumerate()
-                .filter(|(_, e)| **e != 0)
+                .filter(|(_, e)| **e == Canny::EDGE)
             {
                 let (g0, g1) = (f64::from(gx[row + x]), f64::from(gy[row + x]));
                 let gn = g0.hypot(g1);
@@ -216,6 +215,187 @@ impl RimEdges {
             (p[0] + 0.5) * self.scale - 0.5,
             (p[1] + 0.5) * self.scale - 0.5,
         ]
+    }
+}
+
+/// OpenCV's Canny from Sobel derivatives with the L2 norm
+/// (`imgproc::canny_derivative(gx, gy, _, low, high, true)`, as OpenCV 4
+/// computes it: the squared norms, the non-maximum suppression along the
+/// gradient's sector with its integer tangent tests, and the hysteresis
+/// over the 8-neighbours), into a map with a one-pixel frame; the same
+/// edges (tested against OpenCV's on random images). Written out because
+/// OpenCV's took 1.4 ms of a 1280 x 960 frame's 15 on its 640 x 480 edge
+/// image, most of it in branches on each pixel's gradient sector: here the
+/// suppression selects the neighbours without branches and vectorises
+/// (rim_edges 2.95 -> 2.48 ms).
+#[derive(Default)]
+struct Canny {
+    /// Squared gradient norms, `(w + 2) x (h + 2)`, 0 on the frame.
+    mag: Vec<i32>,
+    /// Per pixel (same grid): [`Canny::EDGE`], 0 (a candidate not reached
+    /// by the hysteresis) or 1 (no edge; the frame).
+    map: Vec<u8>,
+    stack: Vec<usize>,
+}
+
+impl Canny {
+    /// An edge pixel in [`Canny::map`].
+    const EDGE: u8 = 2;
+
+    fn run(&mut self, gx: &[i16], gy: &[i16], w: usize, h: usize, low: f64, high: f64) {
+        let (low, high) = if low > high { (high, low) } else { (low, high) };
+        // The thresholds on the squared norm, as OpenCV rounds them (the
+        // norms are at most 2 x 2^30, which an i64 holds).
+        let sq = |t: f64| {
+            let t = t.min(32767.0);
+            (if t > 0.0 { t * t } else { t }).floor() as i64
+        };
+        let (low, high) = (sq(low), sq(high));
+        let pw = w + 2;
+        // The frame rows and columns stay 0 (norms) and 1 (map) from frame
+        // to frame of one size; everything else is written below.
+        if self.mag.len() != pw * (h + 2) {
+            self.mag.clear();
+            self.mag.resize(pw * (h + 2), 0);
+            self.map.clear();
+            self.map.resize(pw * (h + 2), 1);
+        }
+        self.stack.clear();
+        if w == 0 || h == 0 || gx.len() < w * h || gy.len() < w * h {
+            return;
+        }
+        // Thresholds beyond the norms' range decide the same as the
+        // clamped ones.
+        let clamp = |t: i64| t.clamp(-1, i64::from(i32::MAX)) as i32;
+        let (low, high) = (clamp(low), clamp(high));
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2.
+            unsafe { self.suppress_avx2(gx, gy, w, h, low, high) };
+        } else {
+            self.suppress(gx, gy, w, h, low, high);
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        self.suppress(gx, gy, w, h, low, high);
+        let map = &mut self.map;
+        for (y, row) in map.chunks_exact(pw).enumerate().skip(1).take(h) {
+            for (x, v) in row.iter().enumerate() {
+                if *v == Self::EDGE {
+                    self.stack.push(y * pw + x);
+                }
+            }
+        }
+        while let Some(i) = self.stack.pop() {
+            for j in [
+                i - 1,
+                i + 1,
+                i - pw - 1,
+                i - pw,
+                i - pw + 1,
+                i + pw - 1,
+                i + pw,
+                i + pw + 1,
+            ] {
+                if map[j] == 0 {
+                    map[j] = Self::EDGE;
+                    self.stack.push(j);
+                }
+            }
+        }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn suppress_avx2(
+        &mut self,
+        gx: &[i16],
+        gy: &[i16],
+        w: usize,
+        h: usize,
+        low: i32,
+        high: i32,
+    ) {
+        self.suppress(gx, gy, w, h, low, high);
+    }
+
+    /// The squared norms, then each pixel's state before the hysteresis:
+    /// [`Canny::EDGE`] for a local maximum along its gradient above
+    /// `high`, 0 for one above `low`, 1 otherwise. Without branches (the
+    /// sector's neighbours selected, not jumped to), so that the rows
+    /// vectorise; the same tests as OpenCV's.
+    #[inline(always)]
+    fn suppress(&mut self, gx: &[i16], gy: &[i16], w: usize, h: usize, low: i32, high: i32) {
+        let pw = w + 2;
+        for y in 0..h {
+            let (rx, ry) = (&gx[y * w..(y + 1) * w], &gy[y * w..(y + 1) * w]);
+            let out = &mut self.mag[(y + 1) * pw + 1..(y + 1) * pw + 1 + w];
+            for ((m, a), b) in out.iter_mut().zip(rx).zip(ry) {
+                let (a, b) = (i32::from(*a), i32::from(*b));
+                // At most 2 x 32768^2 - 1: wrapping as OpenCV's int would.
+                *m = a.wrapping_mul(a).wrapping_add(b.wrapping_mul(b));
+            }
+        }
+        for y in 0..h {
+            // The rows above, at and below `y` in the framed grid.
+            let (rows, map) = (&self.mag[y * pw..(y + 3) * pw], &mut self.map);
+            let (up, rest) = rows.split_at(pw);
+            let (mid, down) = rest.split_at(pw);
+            nms_row(
+                &gx[y * w..(y + 1) * w],
+                &gy[y * w..(y + 1) * w],
+                [up, mid, down],
+                &mut map[(y + 1) * pw + 1..(y + 1) * pw + 1 + w],
+                (low, high),
+            );
+        }
+    }
+}
+
+/// One row of [`Canny::suppress`]: `rows` the norms of the rows above, at
+/// and below it (`w + 2` each, from the frame's column left of x = 0).
+#[inline(always)]
+fn nms_row(rx: &[i16], ry: &[i16], rows: [&[i32]; 3], map: &mut [u8], (low, high): (i32, i32)) {
+    // tan(22.5 deg) in 15-bit fixed point.
+    const SHIFT: i32 = 15;
+    const TG22: i32 = 13573;
+    let w = map.len();
+    let [up, mid, down] = rows;
+    // `[x]`, `[x + 1]`, `[x + 2]` of a framed row are the left, middle and
+    // right neighbours; all slices of length `w`, so that the loop has no
+    // bounds checks and vectorises.
+    let (ul, uc, ur) = (&up[..w], &up[1..w + 1], &up[2..w + 2]);
+    let (ml, mc, mr) = (&mid[..w], &mid[1..w + 1], &mid[2..w + 2]);
+    let (dl, dc, dr) = (&down[..w], &down[1..w + 1], &down[2..w + 2]);
+    let (rx, ry) = (&rx[..w], &ry[..w]);
+    for x in 0..w {
+        let m = mc[x];
+        // Wrapping: |gradient| < 2^15, so none of these overflow, and the
+        // dev profile's overflow checks would keep the loop from
+        // vectorising.
+        let (xs, ys) = (i32::from(rx[x]), i32::from(ry[x]));
+        let (ax, ay) = (xs.wrapping_abs(), ys.wrapping_abs() << SHIFT);
+        let tg22x = ax.wrapping_mul(TG22);
+        let tg67x = tg22x.wrapping_add(ax << (SHIFT + 1));
+        let (horiz, vert) = (ay < tg22x, ay > tg67x);
+        // On a diagonal, the neighbours along +x +y or +x -y. All eight
+        // read, then selected: branches on the sector (random from pixel
+        // to pixel) were most of the time.
+        let anti = (xs ^ ys) < 0;
+        let (l, r, u, d) = (ml[x], mr[x], uc[x], dc[x]);
+        let (nw, ne, sw, se) = (ul[x], ur[x], dl[x], dr[x]);
+        let (diag_behind, diag_ahead) = if anti { (ne, sw) } else { (nw, se) };
+        let (line_behind, line_ahead) = if horiz { (l, r) } else { (u, d) };
+        let diag = !(horiz | vert);
+        let (behind, ahead) = if diag {
+            (diag_behind, diag_ahead)
+        } else {
+            (line_behind, line_ahead)
+        };
+        // Strictly above the neighbour behind and at least the one ahead,
+        // except on diagonals (strictly both).
+        let max = (m > low) & (m > behind) & ((m > ahead) | (!diag & (m == ahead)));
+        // 1 (no edge), else EDGE above `high`, else 0.
+        map[x] = u8::from(!max) | (u8::from(max & (m > high)) << 1);
     }
 }
 
@@ -858,6 +1038,88 @@ pub fn empty_pots(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn canny_is_opencvs() {
+        use opencv::core::{Scalar, CV_8UC1};
+        for (k, (w, h)) in [(640, 480), (37, 23), (1, 9), (9, 1), (200, 150)]
+            .into_iter()
+            .enumerate()
+        {
+            for blur_sigma in [0.0, 1.2, 3.0] {
+                let mut img =
+                    Mat::new_rows_cols_with_default(h, w, CV_8UC1, Scalar::all(0.0)).unwrap();
+                core::set_rng_seed(k as i32 + 17).unwrap();
+                core::randu(&mut img, &Scalar::all(0.0), &Scalar::all(256.0)).unwrap();
+                // Rims and leaves: a few discs and lines over the noise.
+                for c in 0..6 {
+                    imgproc::circle(
+                        &mut img,
+                        core::Point::new((c * 53) % w.max(1), (c * 31) % h.max(1)),
+                        9 + 7 * c,
+                        Scalar::all(f64::from(40 * c)),
+                        if c % 2 == 0 { -1 } else { 3 },
+                        imgproc::LINE_8,
+                        0,
+                    )
+                    .unwrap();
+                }
+                let mut blur = img.clone();
+                if blur_sigma > 0.0 {
+                    imgproc::gaussian_blur(
+                        &img,
+                        &mut blur,
+                        core::Size::new(0, 0),
+                        blur_sigma,
+                        blur_sigma,
+                        core::BORDER_REPLICATE,
+                    )
+                    .unwrap();
+                }
+                let (mut gx, mut gy) = (Mat::default(), Mat::default());
+                for (dx, dy, out) in [(1, 0, &mut gx), (0, 1, &mut gy)] {
+                    imgproc::sobel(
+                        &blur,
+                        out,
+                        CV_16S,
+                        dx,
+                        dy,
+                        3,
+                        1.0,
+                        0.0,
+                        core::BORDER_REPLICATE,
+                    )
+                    .unwrap();
+                }
+                for (lo, hi) in [(25.0, 70.0), (70.0, 25.0), (0.0, 10.0), (100.0, 400.0)] {
+                    let mut cv = Mat::default();
+                    imgproc::canny_derivative(&gx, &gy, &mut cv, lo, hi, true).unwrap();
+                    let mut ours = Canny::default();
+                    let (w, h) = (w as usize, h as usize);
+                    ours.run(
+                        gx.data_typed::<i16>().unwrap(),
+                        gy.data_typed::<i16>().unwrap(),
+                        w,
+                        h,
+                        lo,
+                        hi,
+                    );
+                    let cv = cv.data_bytes().unwrap();
+                    let mut n = 0;
+                    for y in 0..h {
+                        for x in 0..w {
+                            let edge = ours.map[(y + 1) * (w + 2) + x + 1] == Canny::EDGE;
+                            assert_eq!(edge, cv[y * w + x] != 0, "{w}x{h} {lo}/{hi} at {x},{y}");
+                            n += usize::from(edge);
+                        }
+                    }
+                    if w * h > 1000 && lo == 25.0 {
+                        assert!(n > 0, "{w}x{h}: no edges");
+                    }
+                }
+            }
+        }
+    }
 
     #[test]
     fn votes_are_the_same_on_every_path() {
