@@ -79,6 +79,11 @@ pub struct DetectParams {
     /// a* decides above it (see [`masks`]).
     pub exg_floor: f64,
     /// Smallest plant canopy area as a fraction of the expected pot area.
+    /// 0.035 by default: at 0.05 a seedling of the real brassica tray was
+    /// lost once the given pot diameter passed 59.8 mm (of the 60 mm cells),
+    /// and 0.035 found one more rosette on the arabidopsis trays; on the
+    /// fixtures, five standard and five held-out seeds recall rose by
+    /// 0.003, 0.001 and 0.004, precision changed by 0, -0.002 and -0.001.
     pub min_canopy_fraction: f64,
     /// Minimum marker spacing as a multiple of the expected pot radius.
     pub marker_spacing: f64,
@@ -121,7 +126,7 @@ impl Default for DetectParams {
         Self {
             pot_radius_px: None,
             exg_floor: 0.05,
-            min_canopy_fraction: 0.05,
+            min_canopy_fraction: 0.035,
             marker_spacing: 1.0,
             flower_weight: 0.5,
             crown_weight: 3.0,
@@ -826,11 +831,14 @@ mod real_images {
 
     #[test]
     fn brassica_tray_has_18_plants_one_per_cell_with_a_scale() {
-        // 60 mm cells at about 0.9 mm/px: a pot radius of 33 px.
-        check_brassica(DetectParams {
-            pot_radius_px: Some(33.0),
-            ..Default::default()
-        });
+        // 60 mm cells at about 0.9 mm/px: a pot radius of 33 px; the count
+        // holds for a scale a few percent either way.
+        for r in [30.0, 33.0, 60.0 / 0.9 / 2.0, 35.0] {
+            check_brassica(DetectParams {
+                pot_radius_px: Some(r),
+                ..Default::default()
+            });
+        }
     }
 
     #[test]

@@ -407,8 +407,9 @@ const LATTICE_SNAP: f64 = 1.2;
 const GRID_BIAS_MAX: f64 = 0.5;
 
 /// Whether the canopy-placed stems within [`LATTICE_SNAP`] of a node agree
-/// with `grid`: their offsets to the nodes, per axis, have a median under
-/// [`GRID_BIAS_MAX`] rim radii (with fewer than three such stems it is not
+/// with `grid`: their offsets to the nodes have, per axis, a median under
+/// [`GRID_BIAS_MAX`] rim radii and, in length, a median under
+/// [`GRID_SPREAD_MAX`] (with fewer than three such stems it is not
 /// questioned). Anchors biased in one direction (the square cells of a
 /// real tray, where rims fit to a cell's side) put every node of the rows
 /// beyond them off by the same amount; on a pallet the stems' own errors
@@ -426,13 +427,24 @@ fn grid_agrees(grid: &Lattice, stems: &[Stem], r_frame: f64) -> bool {
     if offsets.len() < 3 {
         return true;
     }
-    let median = |k: usize| {
-        let mut v: Vec<f64> = offsets.iter().map(|d| d[k]).collect();
+    let median = |mut v: Vec<f64>| {
         v.sort_by(f64::total_cmp);
         v[v.len() / 2]
     };
-    median(0).hypot(median(1)) <= GRID_BIAS_MAX * r_frame
+    let bias = median(offsets.iter().map(|d| d[0]).collect())
+        .hypot(median(offsets.iter().map(|d| d[1]).collect()));
+    let spread = median(offsets.iter().map(|d| d[0].hypot(d[1])).collect());
+    bias <= GRID_BIAS_MAX * r_frame && spread <= GRID_SPREAD_MAX * r_frame
 }
+
+/// A grid whose nodes sit, on the median, farther than this many rim radii
+/// from the canopy-placed stems near them does not explain them: on the
+/// real brassica tray, given a pot radius of 30 px, a grid skewed to the
+/// tray's uneven cells (65-77 px apart) passed the bias test and moved
+/// stems out of their cells; at 0.8 no given radius of 30-35 px does, and
+/// the renders score as without the test (at 0.7 the held-out centre
+/// median rose 5.8 -> 6.3 mm; at 1.0 the tray failed).
+const GRID_SPREAD_MAX: f64 = 0.8;
 
 /// A stem point (full-res px) and its rim's radius when one was fitted.
 type Stem = ([f64; 2], Option<f64>);
@@ -1011,7 +1023,7 @@ mod tests {
     }
 
     #[test]
-    fn grid_agrees_unless_its_nodes_are_off_as_a_whole() {
+    fn grid_agrees_unless_its_nodes_are_off_or_scattered() {
         let grid = pallet_grid();
         // Canopy-placed stems off their nodes every way: the grid holds.
         let scattered: Vec<Stem> = [
@@ -1030,6 +1042,18 @@ mod tests {
             .map(|&c| (c, None))
             .collect();
         assert!(!grid_agrees(&grid, &shifted, 60.0));
+        // Off their nodes every way by most of a rim radius: the grid does
+        // not explain them (a grid at the wrong pitch or skew).
+        let spread: Vec<Stem> = [
+            [335.0, 280.0],
+            [225.0, 280.0],
+            [280.0, 335.0],
+            [280.0, 225.0],
+        ]
+        .iter()
+        .map(|&c| (c, None))
+        .collect();
+        assert!(!grid_agrees(&grid, &spread, 60.0));
         // Rim-fitted stems and fewer than three canopy-placed ones are not
         // a vote.
         let few: Vec<Stem> = vec![([280.0, 315.0], None), ([100.0, 495.0], Some(60.0))];
