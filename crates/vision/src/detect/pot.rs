@@ -154,20 +154,17 @@ impl RimEdges {
         for y in 0..self.h {
             self.row_start.push(self.pts.len());
             let row = y * self.w;
-            for (x, _) in e[(y + 1) * pw + 1..(y + 1) * pw + 1 + self.w]
-                .iter()
-                .enumerate()
-                .filter(|(_, e)| **e == Canny::EDGE)
-            {
+            let pts = &mut self.pts;
+            Canny::each_edge(&e[(y + 1) * pw + 1..(y + 1) * pw + 1 + self.w], |x| {
                 let (g0, g1) = (f64::from(gx[row + x]), f64::from(gy[row + x]));
                 let gn = g0.hypot(g1);
                 if gn >= 1.0 {
-                    self.pts.push(EdgePoint {
+                    pts.push(EdgePoint {
                         x,
                         g: [g0 / gn, g1 / gn],
                     });
                 }
-            }
+            });
         }
         self.row_start.push(self.pts.len());
         Ok(())
@@ -279,11 +276,7 @@ impl Canny {
         self.suppress(gx, gy, w, h, low, high);
         let map = &mut self.map;
         for (y, row) in map.chunks_exact(pw).enumerate().skip(1).take(h) {
-            for (x, v) in row.iter().enumerate() {
-                if *v == Self::EDGE {
-                    self.stack.push(y * pw + x);
-                }
-            }
+            Self::each_edge(row, |x| self.stack.push(y * pw + x));
         }
         while let Some(i) = self.stack.pop() {
             for j in [
@@ -300,6 +293,30 @@ impl Canny {
                     map[j] = Self::EDGE;
                     self.stack.push(j);
                 }
+            }
+        }
+    }
+
+    /// `f(x)` for each [`Canny::EDGE`] of a row of the map, left to right.
+    /// The map holds 0, 1 and 2 only, so an edge is a byte with bit 1 set:
+    /// eight bytes without one are passed over at once (most of a row).
+    fn each_edge(row: &[u8], mut f: impl FnMut(usize)) {
+        const BIT1: u64 = 0x0202_0202_0202_0202;
+        let mut words = row.chunks_exact(8);
+        for (k, word) in words.by_ref().enumerate() {
+            let v = u64::from_le_bytes(word.try_into().expect("8 bytes"));
+            if v & BIT1 != 0 {
+                for (j, b) in word.iter().enumerate() {
+                    if *b == Self::EDGE {
+                        f(8 * k + j);
+                    }
+                }
+            }
+        }
+        let tail = row.len() - words.remainder().len();
+        for (j, b) in words.remainder().iter().enumerate() {
+            if *b == Self::EDGE {
+                f(tail + j);
             }
         }
     }
@@ -1038,6 +1055,17 @@ pub fn empty_pots(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn each_edge_finds_every_edge_in_order() {
+        for len in [0usize, 1, 7, 8, 9, 16, 23, 642] {
+            let row: Vec<u8> = (0..len).map(|i| ((i * i + 3 * i) % 7 % 3) as u8).collect();
+            let mut got = Vec::new();
+            Canny::each_edge(&row, |x| got.push(x));
+            let want: Vec<usize> = (0..len).filter(|&i| row[i] == Canny::EDGE).collect();
+            assert_eq!(got, want, "len {len}");
+        }
+    }
 
     #[test]
     fn canny_is_opencvs() {
