@@ -269,7 +269,7 @@ fn eval_holds_up_on_a_held_out_look() {
 }
 
 /// The summary of `serra vision eval --fixtures DIR --json` with `extra`
-/// arguments.
+/// arguments; its per-layout summaries are checked to add up to it.
 fn eval_summary(fixtures: &std::path::Path, extra: &[&str]) -> serde_json::Value {
     let mut args = vec![
         "vision",
@@ -279,7 +279,13 @@ fn eval_summary(fixtures: &std::path::Path, extra: &[&str]) -> serde_json::Value
         "--json",
     ];
     args.extend_from_slice(extra);
-    json(&serra_ok(&args))["summary"].clone()
+    let v = json(&serra_ok(&args));
+    let by = v["by_layout"].as_object().expect("by_layout");
+    for k in ["frames", "true_positives", "false_positives", "misses"] {
+        let parts: u64 = by.values().map(|l| l[k].as_u64().unwrap()).sum();
+        assert_eq!(Some(parts), v["summary"][k].as_u64(), "by_layout {k}");
+    }
+    v["summary"].clone()
 }
 
 #[test]

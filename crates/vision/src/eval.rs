@@ -22,6 +22,8 @@ use crate::ground_truth::GroundTruth;
 pub struct FrameEval {
     /// Image name.
     pub image: String,
+    /// The pallet's layout in the ground truth (`grid`, `dense`, ...).
+    pub layout: String,
     /// Plants found.
     pub true_positives: usize,
     /// Detections of nothing or of empty pots.
@@ -56,6 +58,7 @@ pub struct FrameEval {
 pub fn evaluate_frame(d: &FrameDetections, gt: &GroundTruth, robot: &RobotModel) -> FrameEval {
     let mut e = FrameEval {
         image: gt.image.clone(),
+        layout: gt.layout.clone(),
         ..Default::default()
     };
     let cam = if (gt.camera.intrinsics.width, gt.camera.intrinsics.height) == (d.width, d.height) {
@@ -283,6 +286,19 @@ pub fn summarise(frames: &[FrameEval]) -> Summary {
     }
 }
 
+/// Summaries per pallet layout (where a detector fails is mostly a matter
+/// of how the pallet is planted), in the layouts' name order.
+pub fn summarise_by_layout(frames: &[FrameEval]) -> std::collections::BTreeMap<String, Summary> {
+    let mut groups: std::collections::BTreeMap<String, Vec<FrameEval>> = Default::default();
+    for f in frames {
+        groups.entry(f.layout.clone()).or_default().push(f.clone());
+    }
+    groups
+        .into_iter()
+        .map(|(k, v)| (k, summarise(&v)))
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -304,5 +320,22 @@ mod tests {
         };
         let s = summarise(&[a]);
         assert!((s.recall - 0.9).abs() < 1e-12 && (s.precision - 0.9).abs() < 1e-12);
+    }
+
+    #[test]
+    fn summaries_per_layout_split_the_frames() {
+        let f = |layout: &str, tp, fp, mi| FrameEval {
+            layout: layout.into(),
+            true_positives: tp,
+            false_positives: fp,
+            misses: mi,
+            ..Default::default()
+        };
+        let by =
+            summarise_by_layout(&[f("dense", 6, 2, 4), f("grid", 9, 0, 1), f("dense", 4, 0, 1)]);
+        assert_eq!(by.keys().collect::<Vec<_>>(), ["dense", "grid"]);
+        assert_eq!((by["dense"].frames, by["dense"].true_positives), (2, 10));
+        assert!((by["dense"].recall - 10.0 / 15.0).abs() < 1e-12);
+        assert!((by["grid"].precision - 1.0).abs() < 1e-12);
     }
 }

@@ -5,7 +5,7 @@ use std::process::ExitCode;
 
 use serra_motion::RobotModel;
 use serra_vision::detect::{self, Detector};
-use serra_vision::eval::{evaluate_frame, summarise, FrameEval, Stats};
+use serra_vision::eval::{evaluate_frame, summarise, summarise_by_layout, FrameEval, Stats};
 use serra_vision::ground_truth::GroundTruth;
 use serra_vision::relight::Relight;
 
@@ -126,8 +126,9 @@ pub fn run(a: EvalArgs) -> anyhow::Result<ExitCode> {
     }
     bar.finish_and_clear();
     let s = summarise(&frames);
+    let layouts = summarise_by_layout(&frames);
     if a.json {
-        let v = serde_json::json!({"summary": s, "frames": frames});
+        let v = serde_json::json!({"summary": s, "by_layout": layouts, "frames": frames});
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
         println!("frames            {}", s.frames);
@@ -157,6 +158,17 @@ pub fn run(a: EvalArgs) -> anyhow::Result<ExitCode> {
             "empty pots        {} of {} found, {} false",
             s.empty_found, s.empty_in_view, s.empty_false
         );
+        println!("by layout         frames  recall  precision  centre median  canopy median");
+        for (name, l) in &layouts {
+            println!(
+                "  {name:<15} {:>6}  {:>6.3}  {:>9.3}  {:>10.1} mm  {:>11.1} %",
+                l.frames,
+                l.recall,
+                l.precision,
+                l.centre_err_mm.median,
+                l.canopy_radius_err_pct.median
+            );
+        }
         for f in &frames {
             if !f.missed_ids.is_empty() || f.false_positives > 0 {
                 println!(
