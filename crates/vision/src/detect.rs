@@ -546,6 +546,33 @@ impl Detector {
 /// image into `grey` (OpenCV's `COLOR_BGR2GRAY`, for the rim edges): the
 /// frame is read from memory once, not twice.
 fn area_downscale(src: &Mat, f: i32, dst: &mut Mat, grey: &mut Mat) -> Result<bool, DetectError> {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2.
+        return unsafe { area_downscale_avx2(src, f, dst, grey) };
+    }
+    area_downscale_with(src, f, dst, grey)
+}
+
+/// [`area_downscale`] in AVX2's wider vectors (integer sums: the same).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn area_downscale_avx2(
+    src: &Mat,
+    f: i32,
+    dst: &mut Mat,
+    grey: &mut Mat,
+) -> Result<bool, DetectError> {
+    area_downscale_with(src, f, dst, grey)
+}
+
+#[inline(always)]
+fn area_downscale_with(
+    src: &Mat,
+    f: i32,
+    dst: &mut Mat,
+    grey: &mut Mat,
+) -> Result<bool, DetectError> {
     let (w, h) = (src.cols(), src.rows());
     if !(3..=16).contains(&f)
         || src.typ() != opencv::core::CV_8UC3
