@@ -41,6 +41,25 @@ pub struct Rim {
 /// fit, and the cost of the edges and of the voting falls with its square.
 const RIM_RADIUS_PX: f64 = 40.0;
 
+/// The 3 x 3 Sobel derivatives (16-bit) of `src` along u and v, replicated
+/// at the border: the rim edges' gradients.
+fn sobel_xy(src: &Mat, gx: &mut Mat, gy: &mut Mat) -> Result<(), opencv::Error> {
+    for (dx, dy, out) in [(1, 0, gx), (0, 1, gy)] {
+        imgproc::sobel(
+            src,
+            out,
+            CV_16S,
+            dx,
+            dy,
+            3,
+            1.0,
+            0.0,
+            core::BORDER_REPLICATE,
+        )?;
+    }
+    Ok(())
+}
+
 /// The frame's edges for the rim fits, computed once per frame at a scale
 /// where the expected rim radius is about `RIM_RADIUS_PX`: a Gaussian
 /// blur (sigma 1.2), the Sobel gradients and Canny (25, 70, L2) on them.
@@ -123,19 +142,7 @@ impl RimEdges {
             1.2,
             core::BORDER_REPLICATE,
         )?;
-        for (dx, dy, out) in [(1, 0, &mut *gx), (0, 1, &mut *gy)] {
-            imgproc::sobel(
-                blur,
-                out,
-                CV_16S,
-                dx,
-                dy,
-                3,
-                1.0,
-                0.0,
-                core::BORDER_REPLICATE,
-            )?;
-        }
+        sobel_xy(blur, gx, gy)?;
         // The frame's own width and height over the integer factor: the
         // edge image covers (w / f) f full-resolution pixels.
         self.scale = f64::from(full.cols()) / f64::from(blur.cols().max(1));
@@ -1105,20 +1112,7 @@ mod tests {
                     .unwrap();
                 }
                 let (mut gx, mut gy) = (Mat::default(), Mat::default());
-                for (dx, dy, out) in [(1, 0, &mut gx), (0, 1, &mut gy)] {
-                    imgproc::sobel(
-                        &blur,
-                        out,
-                        CV_16S,
-                        dx,
-                        dy,
-                        3,
-                        1.0,
-                        0.0,
-                        core::BORDER_REPLICATE,
-                    )
-                    .unwrap();
-                }
+                sobel_xy(&blur, &mut gx, &mut gy).unwrap();
                 for (lo, hi) in [(25.0, 70.0), (70.0, 25.0), (0.0, 10.0), (100.0, 400.0)] {
                     let mut cv = Mat::default();
                     imgproc::canny_derivative(&gx, &gy, &mut cv, lo, hi, true).unwrap();
