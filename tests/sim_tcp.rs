@@ -46,16 +46,43 @@ fn handshake_and_drive_an_axis() {
         pwm: [1.0, 0.0, 0.0],
         ..HostCommand::default()
     };
-    let st = run(link.as_mut(), &cmd, 125);
-    let (first, last) = (st.first().unwrap(), st.last().unwrap());
-    let du = scale.u1_from_encoder(last.encoder) - scale.u1_from_encoder(first.encoder);
-    let dt = (last.timestamp_us - first.timestamp_us) as f64 / 1e6;
-    let speed = du / dt;
+    // The speed over the statuses before any watchdog trip, past the first
+    // 0.1 s of board time (the start): on a busy machine a host cycle late
+    // by more than the watchdog's 50 ms stops the motor (as it must), and a
+    // run that did so too early is repeated after clearing the fault.
+    let mut measured = None;
+    for attempt in 0..4 {
+        let st = run(link.as_mut(), &cmd, 125);
+        let driven: Vec<_> = st
+            .iter()
+            .take_while(|s| s.faults & fault_bit::WATCHDOG == 0)
+            .collect();
+        let t0 = driven.first().map(|s| s.timestamp_us).unwrap_or(0);
+        let steady: Vec<_> = driven
+            .iter()
+            .filter(|s| s.timestamp_us >= t0 + 100_000)
+            .collect();
+        if let (Some(first), Some(last)) = (steady.first(), steady.last()) {
+            let dt = (last.timestamp_us - first.timestamp_us) as f64 / 1e6;
+            if dt >= 0.2 {
+                let du = scale.u1_from_encoder(last.encoder) - scale.u1_from_encoder(first.encoder);
+                measured = Some((du / dt, dt));
+                break;
+            }
+        }
+        println!("attempt {attempt}: the watchdog stopped the motor early; clearing it");
+        let clear = HostCommand {
+            clear_faults: true,
+            ..HostCommand::default()
+        };
+        run(link.as_mut(), &clear, 25);
+    }
+    let (speed, dt) = measured.expect("0.2 s of driven board time in 4 attempts");
     println!(
         "joint 1 at full duty: {speed:.2} rev/s ({:.1} mm/s) over {dt:.2} s of board time",
         speed * 4.0
     );
-    // Board time is the simulator's; the no-load speed is 7.32 rev/s less the start.
+    // Board time is the simulator's; the no-load speed is 7.32 rev/s.
     assert!(speed > 5.5 && speed < 7.5, "{speed} rev/s");
     let stats = link.stats();
     println!("link stats: {stats:?}");
