@@ -241,7 +241,12 @@ pub struct Summary {
 
 /// Summarise frame evaluations.
 pub fn summarise(frames: &[FrameEval]) -> Summary {
-    let sum = |f: fn(&FrameEval) -> usize| frames.iter().map(f).sum::<usize>();
+    summarise_refs(&frames.iter().collect::<Vec<_>>())
+}
+
+/// [`summarise`] over borrowed frames.
+fn summarise_refs(frames: &[&FrameEval]) -> Summary {
+    let sum = |f: fn(&FrameEval) -> usize| frames.iter().map(|e| f(e)).sum::<usize>();
     let cat = |f: fn(&FrameEval) -> &Vec<f64>| {
         frames
             .iter()
@@ -289,13 +294,13 @@ pub fn summarise(frames: &[FrameEval]) -> Summary {
 /// Summaries per pallet layout (where a detector fails is mostly a matter
 /// of how the pallet is planted), in the layouts' name order.
 pub fn summarise_by_layout(frames: &[FrameEval]) -> std::collections::BTreeMap<String, Summary> {
-    let mut groups: std::collections::BTreeMap<String, Vec<FrameEval>> = Default::default();
+    let mut groups: std::collections::BTreeMap<&str, Vec<&FrameEval>> = Default::default();
     for f in frames {
-        groups.entry(f.layout.clone()).or_default().push(f.clone());
+        groups.entry(f.layout.as_str()).or_default().push(f);
     }
     groups
         .into_iter()
-        .map(|(k, v)| (k, summarise(&v)))
+        .map(|(k, v)| (k.to_string(), summarise_refs(&v)))
         .collect()
 }
 

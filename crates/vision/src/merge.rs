@@ -293,7 +293,10 @@ fn scrap(views: &[View], obs: &[Obs], members: &[usize], x: f64, p: &MergeParams
         && members.iter().all(|&i| {
             let v = &views[obs[i].view];
             let d = &v.detections.plants[obs[i].plant];
-            let s = local_scale(&v.camera, d.center_px, x).unwrap_or(0.6);
+            // Without a scale there, no judgement: the plant stays.
+            let Some(s) = local_scale(&v.camera, d.center_px, x) else {
+                return false;
+            };
             let rim_mm = d.pot_radius_px.map_or(p.pot_radius_mm, |r| r * s);
             d.canopy_radius_px * s < SCRAP_CANOPY * rim_mm
         })

@@ -18,31 +18,46 @@ use super::masks::Masks;
 use super::measure::{self, SECTORS};
 use super::{parallax, pot, DetectError, DetectParams, PlantDetection};
 
-/// Octants of the rim a hidden plant's fit must cover (a rim found from a
-/// plant's own canopy needs 3).
-const MIN_OCTANTS: u32 = 5;
-/// Supporting edge points per pixel of circumference the fit needs.
-const MIN_SUPPORT: f64 = 0.25;
-/// Smallest canopy share of the inner half of the rim: a plant's crown
-/// covers its pot's middle, a neighbour's leaf over an empty pot seldom
-/// does. (0.4 and [`MIN_SUPPORT`] 0.25 found the most plants for the
-/// fewest false ones on the fixtures and ten other seeds, of 0.2-0.6 and
-/// 0.2-0.35.)
-const MIN_INNER_CANOPY: f64 = 0.4;
+/// What a rim fitted from a candidate must show to be a hidden plant.
+struct RimTest {
+    /// Octants of the rim the fit covers.
+    octants: u32,
+    /// Supporting edge points per pixel of circumference.
+    support: f64,
+    /// Canopy share of the inner half of the rim, more than this: a
+    /// plant's crown covers its pot's middle, a neighbour's leaf over an
+    /// empty pot seldom does.
+    inner_canopy: f64,
+    /// How far (pot radii) the fit may lie from the candidate.
+    max_shift: f64,
+}
+
+/// For a Hough circle (a rim found from a plant's own canopy needs 3
+/// octants): 5 octants, 0.25 support and 0.4 inner canopy found the most
+/// plants for the fewest false ones on the fixtures and ten other seeds,
+/// of 0.2-0.35 and 0.2-0.6; the fit may go anywhere.
+const FROM_CIRCLE: RimTest = RimTest {
+    octants: 5,
+    support: 0.25,
+    inner_canopy: 0.4,
+    max_shift: f64::INFINITY,
+};
+
+/// For a node of the pot grid (see [`Lattice`]), which predicts a pot within
+/// a tenth of the pitch, a stronger prior than a Hough circle: of 3-5
+/// octants, 0.15-0.25 support, 0.3-0.4 inner canopy and 0.5-0.6 radii of
+/// shift on the fixtures, five standard and five held-out seeds, these
+/// raised recall most (0.924 -> 0.927, 0.906 -> 0.912 and 0.887 -> 0.890
+/// over the circle's test at the nodes, precision within 0.001).
+const FROM_NODE: RimTest = RimTest {
+    octants: 4,
+    support: 0.15,
+    inner_canopy: 0.3,
+    max_shift: 0.6,
+};
+
 /// No plant found within this many pot radii of the rim.
 const SEPARATION: f64 = 1.3;
-/// A node of the pot grid (see [`Lattice`]) predicts a pot within a tenth
-/// of the pitch, a stronger prior than a Hough circle, so a rim fitted from
-/// one needs less: 4 octants, 0.15 edge points per pixel, canopy over 30 %
-/// of the inner half, and the fit within 0.6 pot radii of the node (of
-/// 3-5, 0.15-0.25, 0.3-0.4 and 0.5-0.6 on the fixtures, five standard and
-/// five held-out seeds: recall 0.924 -> 0.927, 0.906 -> 0.912 and 0.887
-/// -> 0.890 over the nodes alone at the hidden plants' own thresholds,
-/// precision within 0.001).
-const NODE_MIN_OCTANTS: u32 = 4;
-const NODE_MIN_SUPPORT: f64 = 0.15;
-const NODE_MIN_INNER_CANOPY: f64 = 0.3;
-const NODE_MAX_SHIFT: f64 = 0.6;
 /// How far (pot radii) a hidden plant's canopy may reach from its stem.
 pub const REACH: f64 = 2.2;
 
@@ -73,13 +88,13 @@ pub fn under_canopy(
     grid: Option<&Lattice>,
     found: &[[f64; 2]],
 ) -> Result<Vec<PlantDetection>, DetectError> {
-    let mut candidates: Vec<(f64, f64, f64, bool)> =
-        circles.iter().map(|&(x, y, r)| (x, y, r, false)).collect();
+    let mut candidates: Vec<((f64, f64, f64), &RimTest)> =
+        circles.iter().map(|&c| (c, &FROM_CIRCLE)).collect();
     if let Some(grid) = grid {
         let [fw, fh] = f.edges.frame_size;
         for q in grid.nodes_in(fw, fh) {
             let (x, y) = measure::full_to_work(f.scale, q);
-            candidates.push((x, y, f.r, true));
+            candidates.push(((x, y, f.r), &FROM_NODE));
         }
     }
     let rims = search(f, &candidates, found)?;
@@ -92,7 +107,7 @@ pub fn under_canopy(
 
 fn search(
     f: &Frame<'_>,
-    circles: &[(f64, f64, f64, bool)],
+    candidates: &[((f64, f64, f64), &RimTest)],
     found: &[[f64; 2]],
 ) -> Result<Vec<pot::Rim>, DetectError> {
     let m = f.masks;
@@ -105,31 +120,25 @@ fn search(
         list.iter().any(|p| (p[0] - q[0]).hypot(p[1] - q[1]) < d)
     };
     let mut out: Vec<pot::Rim> = Vec::new();
-    for &(cx, cy, cr, node) in circles {
-        let (octants, support, inner) = if node {
-            (NODE_MIN_OCTANTS, NODE_MIN_SUPPORT, NODE_MIN_INNER_CANOPY)
-        } else {
-            (MIN_OCTANTS, MIN_SUPPORT, MIN_INNER_CANOPY)
-        };
-        if covered((cx, cy), 0.5 * cr) <= inner {
+    for &((cx, cy, cr), t) in candidates {
+        if covered((cx, cy), 0.5 * cr) <= t.inner_canopy {
             continue;
         }
         let full = measure::work_to_full(f.scale, cx, cy);
         if near(full, found, SEPARATION * f.r * s) {
             continue;
         }
-        let Some(rim) = pot::fit_rim(f.edges, Some(m), full, f.r * s, (sx, sy), octants)? else {
+        let Some(rim) = pot::fit_rim(f.edges, Some(m), full, f.r * s, (sx, sy), t.octants)? else {
             continue;
         };
         let mid = measure::full_to_work(f.scale, rim.center);
         let taken = out
             .iter()
             .any(|o| (o.center[0] - rim.center[0]).hypot(o.center[1] - rim.center[1]) < f.r * s);
-        if rim.support_frac < support
-            || (node
-                && (rim.center[0] - full[0]).hypot(rim.center[1] - full[1])
-                    > NODE_MAX_SHIFT * f.r * s)
-            || covered(mid, 0.5 * rim.radius / s) <= inner
+        let shift = (rim.center[0] - full[0]).hypot(rim.center[1] - full[1]);
+        if rim.support_frac < t.support
+            || shift > t.max_shift * f.r * s
+            || covered(mid, 0.5 * rim.radius / s) <= t.inner_canopy
             || near(rim.center, found, SEPARATION * f.r * s)
             || taken
         {

@@ -77,6 +77,11 @@ fn dot(v: [f64; 2], w: [f64; 2]) -> f64 {
     v[0] * w[0] + v[1] * w[1]
 }
 
+/// The signed area of the parallelogram on `v` and `w`.
+fn cross(v: [f64; 2], w: [f64; 2]) -> f64 {
+    v[0] * w[1] - v[1] * w[0]
+}
+
 impl Lattice {
     /// The node `origin + i a + j b`.
     pub fn node(&self, i: f64, j: f64) -> [f64; 2] {
@@ -89,7 +94,7 @@ impl Lattice {
     /// Lattice coordinates of `p` (fractional), or `None` when the basis
     /// is degenerate.
     fn coords(&self, p: [f64; 2]) -> Option<[f64; 2]> {
-        let det = self.a[0] * self.b[1] - self.a[1] * self.b[0];
+        let det = cross(self.a, self.b);
         if det.abs() < 1e-9 {
             return None;
         }
@@ -238,8 +243,7 @@ impl Lattice {
                     if !span_ok(a) || !span_ok(b) {
                         continue;
                     }
-                    let area = (a[0] * b[1] - a[1] * b[0]).abs();
-                    if area < MIN_SIN * norm(a) * norm(b) {
+                    if cross(a, b).abs() < MIN_SIN * norm(a) * norm(b) {
                         continue;
                     }
                     // Reduced, a skewed pair of differences is the lattice
@@ -272,8 +276,7 @@ impl Lattice {
                     if inl == 0 {
                         continue;
                     }
-                    let area = (cand.a[0] * cand.b[1] - cand.a[1] * cand.b[0]).abs();
-                    let score = (inl, -area);
+                    let score = (inl, -cross(cand.a, cand.b).abs());
                     if best.is_none_or(|(s, _)| score.0 > s.0 || (score.0 == s.0 && score.1 > s.1))
                     {
                         best = Some((score, cand));
@@ -281,6 +284,9 @@ impl Lattice {
                 }
             }
         }
+        // One more least-squares step over the winner, kept even when its
+        // inliers stay the same (without it the fixtures' centre median was
+        // 7.37 mm, not 7.23).
         let (_, cand) = best?;
         let refined = cand.refine(pts).filter(|l| l.plausible(r)).unwrap_or(cand);
         let inliers = refined.on_lattice(pts).iter().flatten().count();
@@ -310,7 +316,7 @@ impl Lattice {
             inliers: 0,
         }
         .reduced();
-        (out.pitch() > 0.0 && out.coords(out.origin).is_some()).then_some(out)
+        (cross(out.a, out.b).abs() >= 1e-9).then_some(out)
     }
 }
 

@@ -252,6 +252,13 @@ fn flood(markers: &mut Mat, density: &Mat, w: usize, h: usize) -> Result<(), Det
         return Ok(());
     }
     let pw = w + 2;
+    if pw * (h + 2) > u32::MAX as usize {
+        // The queue's links are 32-bit (a working image this large would
+        // have a pot radius of thousands of pixels).
+        return Err(DetectError::Frame(format!(
+            "{w}x{h} at working resolution is too large to split"
+        )));
+    }
     let mut padded = vec![1i32; pw * (h + 2)];
     let mut keys = vec![0u16; pw * (h + 2)];
     for y in 0..h {
