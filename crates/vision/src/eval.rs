@@ -52,6 +52,28 @@ pub struct FrameEval {
     pub empty_false: usize,
     /// Ids of missed plants (for reports).
     pub missed_ids: Vec<String>,
+    /// Each true positive: how its centre was placed and how far off.
+    pub matches: Vec<Match>,
+}
+
+/// One true positive of a frame.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Match {
+    /// The plant's id in the ground truth.
+    pub id: String,
+    /// Whether the detector fitted the plant's rim (else its centre was
+    /// placed from the canopy or the pot grid).
+    pub rim_fitted: bool,
+    /// The share of the true rim hidden by leaves (0..1).
+    pub rim_occluded: f64,
+    /// Pot-centre error (px).
+    pub err_px: f64,
+    /// The detected pot centre less the true one (u, v px).
+    pub offset_px: [f64; 2],
+    /// The true pot centre (u, v px).
+    pub true_px: [f64; 2],
+    /// Pot-centre error (mm), when the frame's camera maps it.
+    pub err_mm: Option<f64>,
 }
 
 /// Compare one frame's detections with its ground truth.
@@ -106,11 +128,23 @@ pub fn evaluate_frame(d: &FrameDetections, gt: &GroundTruth, robot: &RobotModel)
         }
         e.true_positives += 1;
         e.centre_err_px.push(dist);
-        if let Some(v) = &view {
-            if let Some(q) = v.pixel_to_plane(p.center_px, t.position.x) {
-                e.centre_err_mm.push(q.distance(&t.position));
-            }
-        }
+        let err_mm = view
+            .as_ref()
+            .and_then(|v| v.pixel_to_plane(p.center_px, t.position.x))
+            .map(|q| q.distance(&t.position));
+        e.centre_err_mm.extend(err_mm);
+        e.matches.push(Match {
+            id: t.id.clone(),
+            rim_fitted: p.pot_radius_px.is_some(),
+            rim_occluded: t.rim_occluded,
+            err_px: dist,
+            offset_px: [
+                p.center_px[0] - t.pot_centre_px[0],
+                p.center_px[1] - t.pot_centre_px[1],
+            ],
+            true_px: t.pot_centre_px,
+            err_mm,
+        });
         if !p.clipped && t.canopy_radius_px > 0.0 {
             e.canopy_radius_rel_err
                 .push((p.canopy_radius_px - t.canopy_radius_px).abs() / t.canopy_radius_px);
@@ -221,6 +255,11 @@ pub struct Summary {
     pub centre_err_mm: Stats,
     /// Pot-centre error (px).
     pub centre_err_px: Stats,
+    /// Pot-centre error (mm) of the plants whose rim was fitted.
+    pub centre_err_mm_rim_fitted: Stats,
+    /// Pot-centre error (mm) of the plants placed without a fitted rim
+    /// (from the canopy or the pot grid).
+    pub centre_err_mm_placed: Stats,
     /// Canopy radius error (%).
     pub canopy_radius_err_pct: Stats,
     /// Laser spot error (px).
@@ -270,6 +309,8 @@ fn summarise_refs(frames: &[&FrameEval]) -> Summary {
         misses: mi,
         centre_err_mm: Stats::of(&cat(|e| &e.centre_err_mm)),
         centre_err_px: Stats::of(&cat(|e| &e.centre_err_px)),
+        centre_err_mm_rim_fitted: Stats::of(&match_errs(frames, true)),
+        centre_err_mm_placed: Stats::of(&match_errs(frames, false)),
         canopy_radius_err_pct: Stats::of(&radius),
         laser_err_px: Stats::of(
             &frames
@@ -289,6 +330,17 @@ fn summarise_refs(frames: &[&FrameEval]) -> Summary {
         empty_in_view: sum(|e| e.empty_in_view),
         empty_false: sum(|e| e.empty_false),
     }
+}
+
+/// The centre errors (mm) of the true positives with (`fitted`) or
+/// without a fitted rim.
+fn match_errs(frames: &[&FrameEval], fitted: bool) -> Vec<f64> {
+    frames
+        .iter()
+        .flat_map(|e| &e.matches)
+        .filter(|m| m.rim_fitted == fitted)
+        .filter_map(|m| m.err_mm)
+        .collect()
 }
 
 /// Summaries per pallet layout (where a detector fails is mostly a matter
@@ -325,6 +377,27 @@ mod tests {
         };
         let s = summarise(&[a]);
         assert!((s.recall - 0.9).abs() < 1e-12 && (s.precision - 0.9).abs() < 1e-12);
+    }
+
+    #[test]
+    fn centre_errors_split_by_how_the_centre_was_placed() {
+        let m = |fitted, err| Match {
+            rim_fitted: fitted,
+            err_mm: Some(err),
+            ..Default::default()
+        };
+        let a = FrameEval {
+            true_positives: 4,
+            matches: vec![m(true, 1.0), m(false, 20.0), m(true, 3.0), m(true, 2.0)],
+            ..Default::default()
+        };
+        let s = summarise(&[a]);
+        assert_eq!(s.centre_err_mm_rim_fitted.n, 3);
+        assert_eq!(s.centre_err_mm_rim_fitted.median, 2.0);
+        assert_eq!(
+            (s.centre_err_mm_placed.n, s.centre_err_mm_placed.max),
+            (1, 20.0)
+        );
     }
 
     #[test]

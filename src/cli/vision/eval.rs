@@ -145,6 +145,14 @@ pub fn run(a: EvalArgs) -> anyhow::Result<ExitCode> {
         println!("pot centre        {}", fmt_stats(&s.centre_err_mm, "mm"));
         println!("pot centre        {}", fmt_stats(&s.centre_err_px, "px"));
         println!(
+            "  rim fitted      {}",
+            fmt_stats(&s.centre_err_mm_rim_fitted, "mm")
+        );
+        println!(
+            "  placed          {}",
+            fmt_stats(&s.centre_err_mm_placed, "mm")
+        );
+        println!(
             "canopy radius     {}",
             fmt_stats(&s.canopy_radius_err_pct, "%")
         );
