@@ -263,7 +263,7 @@ pub fn measure_all(
                 if e > 0.5 && pot::surely_outside(dx * dx + dy * dy, e - 0.5, f64::INFINITY) {
                     continue;
                 }
-                let d = dx.hypot(dy) + 0.5;
+                let d = pot::dist(dx, dy) + 0.5;
                 if d > e {
                     ext[sct] = d;
                 }

@@ -506,7 +506,7 @@ pub(crate) fn fit_rim(
         if surely_outside(dx * dx + dy * dy, 0.8 * seed_r, 1.2 * seed_r) {
             continue;
         }
-        let d = dx.hypot(dy);
+        let d = dist(dx, dy);
         if d < 0.8 * seed_r || d > 1.2 * seed_r {
             continue;
         }
@@ -707,7 +707,7 @@ fn vote(pts: &[(f64, f64, f64, f64)], guess: [f64; 2], r: f64) -> Option<([f64; 
         if surely_outside(dx * dx + dy * dy, lo, hi) {
             continue;
         }
-        let d = dx.hypot(dy);
+        let d = dist(dx, dy);
         if d <= 0.0 || (g0 * dx + g1 * dy).abs() < 0.85 * d {
             continue;
         }
