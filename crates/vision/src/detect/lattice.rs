@@ -50,7 +50,7 @@ const MIN_SIN: f64 = 0.3;
 /// At most this many anchors are tried (the search is cubic in them: 12
 /// make 660 proposals, each refined over the anchors; a frame sees about
 /// 15 pots, half of them with a fitted rim).
-const MAX_ANCHORS: usize = 12;
+pub const MAX_ANCHORS: usize = 12;
 
 /// An affine lattice in the image: nodes at `origin + i a + j b` (px).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

@@ -7,7 +7,7 @@ use opencv::core::{self, Mat, Point, Rect, Vector};
 use opencv::imgproc;
 use opencv::prelude::*;
 
-use super::lattice::Lattice;
+use super::lattice::{self, Lattice};
 use super::masks::Masks;
 use super::segment::Segmentation;
 use super::{hidden, parallax, pot};
@@ -215,6 +215,9 @@ pub fn measure_all(
     }
     // The canopy-placed stems move to the grid's nodes, unless the grid
     // disagrees with them as a whole (see `grid_agrees`).
+    // Without rims enough for a grid (closed canopies), the grid through
+    // the stems themselves, where it explains them closely.
+    let grid = grid.or_else(|| grid_through_stems(&stems, r_frame));
     let fitted = grid.is_some();
     let grid = grid.filter(|g| grid_agrees(g, &stems, r_frame));
     tracing::debug!(
@@ -482,6 +485,48 @@ fn grid_agrees(grid: &Lattice, stems: &[Stem], r_frame: f64) -> bool {
 /// the renders score as without the test (at 0.7 the held-out centre
 /// median rose 5.8 -> 6.3 mm; at 1.0 the tray failed).
 const GRID_SPREAD_MAX: f64 = 0.8;
+
+/// A grid through stems mostly placed from their canopies needs this many
+/// of them on it, and this share of those it was fitted to (a pallet's
+/// grid holds nearly every pot; a chance lattice through scattered stems
+/// holds some)...
+const STEM_GRID_MIN_INLIERS: usize = 5;
+const STEM_GRID_MIN_SHARE: f64 = 0.7;
+/// ... and the stems within [`LATTICE_SNAP`] of a node must lie, on the
+/// median, within this many rim radii of it. Canopy-placed stems are off
+/// by about a fifth of a pitch each, but a least-squares lattice through
+/// ten of them is off by much less; where they scatter more than this about
+/// it, the pots are not on one grid (mixed pallets). Measured on the
+/// fixtures, five standard and five held-out seeds against no such grid:
+/// recall +1 / +7 / +3 plants, false plants 0 / -2 / +1, centre median
+/// 7.15 -> 6.78 / 7.69 -> 6.95 / 5.51 -> 5.47 mm; at 0.35 or without the
+/// share, precision fell on one look; at 0.2 the centre gain halved.
+const STEM_GRID_SPREAD_MAX: f64 = 0.25;
+
+/// The pot grid through all the `stems` (see [`Lattice::fit`]), for frames
+/// whose rim-fitted stems are too few for one: believed with
+/// [`STEM_GRID_MIN_INLIERS`] stems on it, [`STEM_GRID_MIN_SHARE`] of those
+/// tried, and their median distance to its nodes under
+/// [`STEM_GRID_SPREAD_MAX`] rim radii.
+fn grid_through_stems(stems: &[Stem], r_frame: f64) -> Option<Lattice> {
+    let pts: Vec<[f64; 2]> = stems.iter().map(|st| st.0).collect();
+    let tried = pts.len().min(lattice::MAX_ANCHORS);
+    let grid = Lattice::fit(&pts, r_frame)?;
+    if grid.inliers < STEM_GRID_MIN_INLIERS
+        || (grid.inliers as f64) < STEM_GRID_MIN_SHARE * tried as f64
+    {
+        return None;
+    }
+    let mut near: Vec<f64> = pts
+        .iter()
+        .map(|p| {
+            let q = grid.nearest_node(*p);
+            pot::dist(q[0] - p[0], q[1] - p[1])
+        })
+        .filter(|d| *d <= LATTICE_SNAP * r_frame)
+        .collect();
+    (near.len() >= 3 && upper_median(&mut near) <= STEM_GRID_SPREAD_MAX * r_frame).then_some(grid)
+}
 
 /// A stem point (full-res px) and its rim's radius when one was fitted.
 type Stem = ([f64; 2], Option<f64>);
@@ -1093,6 +1138,48 @@ mod tests {
             [460.0, 280.0],
         ];
         Lattice::fit(&anchors, 60.0).expect("a grid")
+    }
+
+    #[test]
+    fn stems_on_a_pallet_grid_give_one_without_rims_and_scattered_ones_do_not() {
+        // Nine canopy-placed stems of a 180 px grid, each off its node by
+        // 8-14 px (rim radius 60 px): a grid, close to the true one.
+        let offs = [
+            [8.0, -6.0],
+            [-9.0, 5.0],
+            [4.0, 11.0],
+            [-12.0, -3.0],
+            [6.0, 9.0],
+            [10.0, -7.0],
+            [-5.0, -12.0],
+            [11.0, 4.0],
+            [-7.0, 8.0],
+        ];
+        let stems: Vec<Stem> = (0..9)
+            .map(|k| {
+                let (i, j) = ((k % 3) as f64, (k / 3) as f64);
+                let o = offs[k];
+                ([100.0 + 180.0 * i + o[0], 90.0 + 180.0 * j + o[1]], None)
+            })
+            .collect();
+        let g = grid_through_stems(&stems, 60.0).expect("a grid through the stems");
+        let q = g.nearest_node([280.0, 270.0]);
+        assert!((q[0] - 280.0).hypot(q[1] - 270.0) < 10.0, "{q:?}");
+        assert!((g.pitch() - 180.0).abs() < 8.0, "pitch {}", g.pitch());
+        // Stems off their nodes by half a rim radius, every way: no grid
+        // explains them closely enough.
+        let loose: Vec<Stem> = (0..9)
+            .map(|k| {
+                let (i, j) = ((k % 3) as f64, (k / 3) as f64);
+                let a = 2.4 * k as f64;
+                let o = [30.0 * a.cos(), 30.0 * a.sin()];
+                ([100.0 + 180.0 * i + o[0], 90.0 + 180.0 * j + o[1]], None)
+            })
+            .collect();
+        let lg = grid_through_stems(&loose, 60.0);
+        assert!(lg.is_none(), "{lg:?}");
+        // Four stems are too few.
+        assert!(grid_through_stems(&stems[..4], 60.0).is_none());
     }
 
     #[test]
