@@ -54,6 +54,14 @@ pub struct FrameEval {
     pub missed_ids: Vec<String>,
     /// Each true positive: how its centre was placed and how far off.
     pub matches: Vec<Match>,
+    /// The true pot centres (u, v px) of the missed plants.
+    pub missed_px: Vec<[f64; 2]>,
+    /// The true pot centres (u, v px) of the empty pots in view.
+    pub empty_px: Vec<[f64; 2]>,
+    /// The pot grid the detector fitted, when it fitted one.
+    pub pot_grid: Option<crate::detect::lattice::Lattice>,
+    /// The detections matched to no plant (u, v px).
+    pub false_px: Vec<[f64; 2]>,
 }
 
 /// One true positive of a frame.
@@ -151,14 +159,24 @@ pub fn evaluate_frame(d: &FrameDetections, gt: &GroundTruth, robot: &RobotModel)
         }
     }
     e.false_positives += det_used.iter().filter(|u| !**u).count();
+    e.false_px = d
+        .plants
+        .iter()
+        .zip(&det_used)
+        .filter(|(_, u)| !**u)
+        .map(|(p, _)| p.center_px)
+        .collect();
+    e.pot_grid = d.pot_grid;
     for (j, t) in gt.plants.iter().enumerate() {
         if !t.empty && t.in_view && !gt_used[j] {
             e.misses += 1;
             e.missed_ids.push(t.id.clone());
+            e.missed_px.push(t.pot_centre_px);
         }
     }
     for t in gt.plants.iter().filter(|t| t.empty && t.in_view) {
         e.empty_in_view += 1;
+        e.empty_px.push(t.pot_centre_px);
         if d.empty_pots.iter().any(|p| {
             (p.center_px[0] - t.pot_centre_px[0]).hypot(p.center_px[1] - t.pot_centre_px[1])
                 < t.pot_radius_px * 0.5
