@@ -242,11 +242,11 @@ fn eval_refuses_a_missing_folder_and_scores_the_committed_fixtures() {
         assert!(s.get(k).is_some(), "summary lacks {k}");
     }
     // Regression floors a little under what the committed fixtures score
-    // (2026-12-21: recall 0.937, precision 0.967, centre median 7.0 mm,
-    // 2.7 mm where the rim was fitted, canopy radius 4.3 %; see
+    // (2026-12-21: recall 0.946, precision 0.965, centre median 7.1 mm,
+    // 2.9 mm where the rim was fitted, canopy radius 4.3 %; see
     // docs/vision.md); the laser spot meets its target.
     assert!(s["laser_err_px"]["median"].as_f64().unwrap() <= 0.5, "{s}");
-    assert!(s["recall"].as_f64().unwrap() >= 0.93, "{s}");
+    assert!(s["recall"].as_f64().unwrap() >= 0.935, "{s}");
     let fitted = &s["centre_err_mm_rim_fitted"];
     assert!(fitted["n"].as_u64().unwrap() >= 150, "{s}");
     assert!(fitted["median"].as_f64().unwrap() <= 3.5, "{s}");

@@ -216,8 +216,17 @@ pub fn measure_all(
     // The canopy-placed stems move to the grid's nodes, unless the grid
     // disagrees with them as a whole (see `grid_agrees`).
     // Without rims enough for a grid (closed canopies), the grid through
-    // the stems themselves, where it explains them closely.
-    let grid = grid.or_else(|| grid_through_stems(&stems, r_frame));
+    // the stems themselves, where it explains them closely; one that
+    // explains them less closely still shows where to look for hidden
+    // plants.
+    let (grid, search_grid) = match grid {
+        Some(g) => (Some(g), None),
+        None => {
+            let through = grid_through_stems(&stems, r_frame);
+            let within = |max: f64| through.filter(|t| t.1 <= max).map(|t| t.0);
+            (within(STEM_GRID_SPREAD_MAX), within(SEARCH_GRID_SPREAD_MAX))
+        }
+    };
     let fitted = grid.is_some();
     let grid = grid.filter(|g| grid_agrees(g, &stems, r_frame));
     tracing::debug!(
@@ -313,7 +322,7 @@ pub fn measure_all(
     out.extend(hidden::under_canopy(
         &frame,
         circles,
-        grid.as_ref(),
+        grid.as_ref().or(search_grid.as_ref()),
         &found,
     )?);
     join_split_canopies(&mut out, r * s);
@@ -503,12 +512,20 @@ const STEM_GRID_MIN_SHARE: f64 = 0.7;
 /// share, precision fell on one look; at 0.2 the centre gain halved.
 const STEM_GRID_SPREAD_MAX: f64 = 0.25;
 
+/// A grid through the stems that explains them only within this many rim
+/// radii (dense pallets, whose canopy-placed stems are off by 0.4 rim
+/// radii on the median) moves no stem but is searched for hidden plants
+/// at its nodes (see [`hidden`]): recall +3 / +2 / +3 plants on the
+/// fixtures / standard / held-out seeds for false plants +1 / +1 / 0
+/// (dense pallets 0.786 -> 0.803); at 0.45, +3 / +4 / +3 for +1 / +5 / 0.
+const SEARCH_GRID_SPREAD_MAX: f64 = 0.35;
+
 /// The pot grid through all the `stems` (see [`Lattice::fit`]), for frames
-/// whose rim-fitted stems are too few for one: believed with
-/// [`STEM_GRID_MIN_INLIERS`] stems on it, [`STEM_GRID_MIN_SHARE`] of those
-/// tried, and their median distance to its nodes under
-/// [`STEM_GRID_SPREAD_MAX`] rim radii.
-fn grid_through_stems(stems: &[Stem], r_frame: f64) -> Option<Lattice> {
+/// whose rim-fitted stems are too few for one, with [`STEM_GRID_MIN_INLIERS`]
+/// stems on it and [`STEM_GRID_MIN_SHARE`] of those tried, and its spread:
+/// the median distance (rim radii of `r_frame` px) to its nodes of the
+/// stems within [`LATTICE_SNAP`] of one (see [`STEM_GRID_SPREAD_MAX`]).
+fn grid_through_stems(stems: &[Stem], r_frame: f64) -> Option<(Lattice, f64)> {
     let pts: Vec<[f64; 2]> = stems.iter().map(|st| st.0).collect();
     let tried = pts.len().min(lattice::MAX_ANCHORS);
     let grid = Lattice::fit(&pts, r_frame)?;
@@ -525,7 +542,7 @@ fn grid_through_stems(stems: &[Stem], r_frame: f64) -> Option<Lattice> {
         })
         .filter(|d| *d <= LATTICE_SNAP * r_frame)
         .collect();
-    (near.len() >= 3 && upper_median(&mut near) <= STEM_GRID_SPREAD_MAX * r_frame).then_some(grid)
+    (near.len() >= 3).then(|| (grid, upper_median(&mut near) / r_frame))
 }
 
 /// A stem point (full-res px) and its rim's radius when one was fitted.
@@ -1162,22 +1179,26 @@ mod tests {
                 ([100.0 + 180.0 * i + o[0], 90.0 + 180.0 * j + o[1]], None)
             })
             .collect();
-        let g = grid_through_stems(&stems, 60.0).expect("a grid through the stems");
+        let (g, spread) = grid_through_stems(&stems, 60.0).expect("a grid through the stems");
+        assert!(spread <= STEM_GRID_SPREAD_MAX, "spread {spread}");
         let q = g.nearest_node([280.0, 270.0]);
         assert!((q[0] - 280.0).hypot(q[1] - 270.0) < 10.0, "{q:?}");
         assert!((g.pitch() - 180.0).abs() < 8.0, "pitch {}", g.pitch());
-        // Stems off their nodes by half a rim radius, every way: no grid
-        // explains them closely enough.
+        // Stems off their nodes by 0.6 rim radii, every way: no grid
+        // explains them closely enough, even to search it.
         let loose: Vec<Stem> = (0..9)
             .map(|k| {
                 let (i, j) = ((k % 3) as f64, (k / 3) as f64);
                 let a = 2.4 * k as f64;
-                let o = [30.0 * a.cos(), 30.0 * a.sin()];
+                let o = [36.0 * a.cos(), 36.0 * a.sin()];
                 ([100.0 + 180.0 * i + o[0], 90.0 + 180.0 * j + o[1]], None)
             })
             .collect();
         let lg = grid_through_stems(&loose, 60.0);
-        assert!(lg.is_none(), "{lg:?}");
+        assert!(
+            lg.is_none_or(|(_, spread)| spread > SEARCH_GRID_SPREAD_MAX),
+            "{lg:?}"
+        );
         // Four stems are too few.
         assert!(grid_through_stems(&stems[..4], 60.0).is_none());
     }
