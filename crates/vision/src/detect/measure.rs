@@ -441,7 +441,8 @@ fn join_split_canopies(plants: &mut Vec<PlantDetection>, r: f64) {
 const SAME_RIM_GATE: f64 = 1.0;
 
 /// A canopy-placed stem nearer than this many rim radii to a node of the
-/// pot grid moves to the node. Nodes predict stems better than the canopy
+/// pot grid moved to the node until 2026-12-21 (now [`NODE_SNAP`]); the
+/// grid's agreement tests still judge the stems this near. Nodes predict stems better than the canopy
 /// (in a Python replay over the fixtures and seven other sets, 0.30 -> 0.19
 /// pot radii at the median over the 219 stems within 1.3 radii of one);
 /// of 0.9-1.5, 1.2 did best. With the grid's nodes as candidates for
@@ -450,6 +451,16 @@ const SAME_RIM_GATE: f64 = 1.0;
 /// 0.888 -> 0.890; precision 0.948 -> 0.951, 0.931 -> 0.933 and 0.959 ->
 /// 0.956; centre medians 7.6 -> 7.2, 8.6 -> 8.2 and 6.5 -> 5.8 mm.
 const LATTICE_SNAP: f64 = 1.2;
+
+/// How far (rim radii) a canopy-placed stem may be from a node and still
+/// move to it ([`LATTICE_SNAP`] until 2026-12-21). With the grids through
+/// the stems and the plants at covered nodes, a stem 1.2-1.8 radii off is
+/// more often a plant placed off its pot than a plant between nodes: 1.8
+/// against 1.2, on the fixtures / standard / held-out seeds / 1280 x 960
+/// standard seeds, recall +0 / +3 / +2 / -3 for false plants 0 / -5 / -3 /
+/// -2 (1.5: +0 / +3 / +2 / -2 for 0 / -3 / -2 / -2; 2.2: standard recall
+/// 2 lower than 1.8).
+const NODE_SNAP: f64 = 1.8;
 
 /// A grid whose nodes sit, on the median, farther than this many rim radii
 /// from the canopy-placed stems near them is off as a whole. At 0.6 the
@@ -549,7 +560,7 @@ fn grid_through_stems(stems: &[Stem], r_frame: f64) -> Option<(Lattice, f64)> {
 type Stem = ([f64; 2], Option<f64>);
 
 /// Where the pot grid puts a stem the canopy placed at `c` (full-res px):
-/// the nearest node of `grid`, when it is within [`LATTICE_SNAP`] rim radii
+/// the nearest node of `grid`, when it is within [`NODE_SNAP`] rim radii
 /// and no rim-fitted stem (`anchors`) holds it; there the rim is looked for
 /// once more under the trust rule. `None` leaves the stem where it is.
 fn stem_on_grid(
@@ -560,7 +571,7 @@ fn stem_on_grid(
 ) -> Result<Option<Stem>, DetectError> {
     let node = grid.nearest_node(c);
     let dist = |p: [f64; 2]| (p[0] - node[0]).hypot(p[1] - node[1]);
-    if dist(c) > LATTICE_SNAP * r_frame || anchors.iter().any(|&q| dist(q) < 0.5 * grid.pitch()) {
+    if dist(c) > NODE_SNAP * r_frame || anchors.iter().any(|&q| dist(q) < 0.5 * grid.pitch()) {
         return Ok(None);
     }
     Ok(Some(
@@ -1155,6 +1166,38 @@ mod tests {
             [460.0, 280.0],
         ];
         Lattice::fit(&anchors, 60.0).expect("a grid")
+    }
+
+    #[test]
+    fn a_placed_stem_moves_to_a_free_node_up_to_the_snap_distance() {
+        // A bare bench (no rim to find at the node), a grid of 200 px.
+        let img = crate::detect::synthetic::frame(400, 300, &[], &[]).unwrap();
+        let params = DetectParams {
+            pot_radius_px: Some(40.0),
+            ..Default::default()
+        };
+        let mut m = crate::detect::masks::compute(&img, &params).unwrap();
+        m.set_pot_radius(40.0).unwrap();
+        let mut edges = pot::RimEdges::default();
+        edges.update(&img, 40.0).unwrap();
+        let grid = Lattice {
+            origin: [200.0, 150.0],
+            a: [200.0, 0.0],
+            b: [0.0, 200.0],
+            inliers: 5,
+        };
+        let frame = (&edges, &m, 40.0, (1.0, 1.0));
+        let at =
+            |c: [f64; 2], anchors: &[[f64; 2]]| stem_on_grid(&grid, c, anchors, frame).unwrap();
+        // 1.5 rim radii off: to the node, with no rim.
+        assert_eq!(at([260.0, 150.0], &[]), Some(([200.0, 150.0], None)));
+        // Just inside and beyond NODE_SNAP radii: moved, then left.
+        let inside = [200.0 + (NODE_SNAP - 0.05) * 40.0, 150.0];
+        assert!(at(inside, &[]).is_some());
+        let beyond = [200.0, 150.0 + (NODE_SNAP + 0.05) * 40.0];
+        assert_eq!(at(beyond, &[]), None);
+        // A node a rim-fitted stem holds takes no other.
+        assert_eq!(at([260.0, 150.0], &[[205.0, 148.0]]), None);
     }
 
     #[test]
