@@ -301,6 +301,45 @@ mod tests {
     use super::super::synthetic::{frame, Drawn};
     use super::*;
 
+    /// What a frame's measures share, for pots of 40 px at full
+    /// resolution: the parameters, the masks and the rim edges of `img`.
+    struct Parts {
+        params: DetectParams,
+        masks: Masks,
+        edges: pot::RimEdges,
+    }
+
+    impl Parts {
+        fn of(img: &opencv::core::Mat) -> Self {
+            let params = DetectParams {
+                pot_radius_px: Some(40.0),
+                ..Default::default()
+            };
+            let mut masks = masks::compute(img, &params).unwrap();
+            masks.set_pot_radius(40.0).unwrap();
+            let mut edges = pot::RimEdges::default();
+            edges.update(img, 40.0).unwrap();
+            Parts {
+                params,
+                masks,
+                edges,
+            }
+        }
+
+        /// The frame, its principal point at `pp` and no parallax.
+        fn frame(&self, pp: [f64; 2]) -> Frame<'_> {
+            Frame {
+                edges: &self.edges,
+                masks: &self.masks,
+                r: 40.0,
+                scale: (1.0, 1.0),
+                pp,
+                k: 0.0,
+                params: &self.params,
+            }
+        }
+    }
+
     #[test]
     fn a_rim_beside_a_large_canopy_is_a_plant_once() {
         let big = Drawn {
@@ -320,24 +359,9 @@ mod tests {
             phase: 0.0,
         };
         let img = frame(400, 300, &[big, small], &[]).unwrap();
-        let params = DetectParams {
-            pot_radius_px: Some(40.0),
-            ..Default::default()
-        };
-        let mut m = masks::compute(&img, &params).unwrap();
-        m.set_pot_radius(40.0).unwrap();
-        let mut edges = pot::RimEdges::default();
-        edges.update(&img, 40.0).unwrap();
+        let parts = Parts::of(&img);
         let circles = pot::rim_candidates(&img, 40.0).unwrap();
-        let f = Frame {
-            edges: &edges,
-            masks: &m,
-            r: 40.0,
-            scale: (1.0, 1.0),
-            pp: [199.5, 149.5],
-            k: 0.0,
-            params: &params,
-        };
+        let f = parts.frame([199.5, 149.5]);
         let got = under_canopy(&f, &circles, None, &[[150.0, 150.0]]).unwrap();
         assert_eq!(got.len(), 1, "{got:?}");
         let p = &got[0];
@@ -372,23 +396,8 @@ mod tests {
             phase: 0.1,
         };
         let img = frame(420, 300, &[found, hidden], &[]).unwrap();
-        let params = DetectParams {
-            pot_radius_px: Some(40.0),
-            ..Default::default()
-        };
-        let mut m = masks::compute(&img, &params).unwrap();
-        m.set_pot_radius(40.0).unwrap();
-        let mut edges = pot::RimEdges::default();
-        edges.update(&img, 40.0).unwrap();
-        let f = Frame {
-            edges: &edges,
-            masks: &m,
-            r: 40.0,
-            scale: (1.0, 1.0),
-            pp: [209.5, 149.5],
-            k: 0.0,
-            params: &params,
-        };
+        let parts = Parts::of(&img);
+        let f = parts.frame([209.5, 149.5]);
         let grid = Lattice {
             origin: [150.0, 150.0],
             a: [112.0, 0.0],
