@@ -340,24 +340,22 @@ mod tests {
         }
     }
 
+    /// A drawn plant without flowers.
+    fn plant(c: (i32, i32), pot_r: i32, canopy_r: i32, leaves: i32, phase: f64) -> Drawn {
+        Drawn {
+            c,
+            pot_r,
+            canopy_r,
+            leaves,
+            flowers: 0,
+            phase,
+        }
+    }
+
     #[test]
     fn a_rim_beside_a_large_canopy_is_a_plant_once() {
-        let big = Drawn {
-            c: (150, 150),
-            pot_r: 40,
-            canopy_r: 120,
-            leaves: 11,
-            flowers: 0,
-            phase: 0.3,
-        };
-        let small = Drawn {
-            c: (262, 150),
-            pot_r: 40,
-            canopy_r: 34,
-            leaves: 7,
-            flowers: 0,
-            phase: 0.0,
-        };
+        let big = plant((150, 150), 40, 120, 11, 0.3);
+        let small = plant((262, 150), 40, 34, 7, 0.0);
         let img = frame(400, 300, &[big, small], &[]).unwrap();
         let parts = Parts::of(&img);
         let circles = pot::rim_candidates(&img, 40.0).unwrap();
@@ -379,22 +377,8 @@ mod tests {
     fn a_grid_node_under_closed_canopy_is_a_plant_without_a_rim() {
         // A plant found at (150, 150), and a second whose pot (too small
         // for a 40 px rim) lies wholly under its leaves at the next node.
-        let found = Drawn {
-            c: (150, 150),
-            pot_r: 40,
-            canopy_r: 95,
-            leaves: 11,
-            flowers: 0,
-            phase: 0.3,
-        };
-        let hidden = Drawn {
-            c: (262, 150),
-            pot_r: 6,
-            canopy_r: 90,
-            leaves: 9,
-            flowers: 0,
-            phase: 0.1,
-        };
+        let found = plant((150, 150), 40, 95, 11, 0.3);
+        let hidden = plant((262, 150), 6, 90, 9, 0.1);
         let img = frame(420, 300, &[found, hidden], &[]).unwrap();
         let parts = Parts::of(&img);
         let f = parts.frame([209.5, 149.5]);
