@@ -235,6 +235,8 @@ fn eval_refuses_a_missing_folder_and_scores_the_committed_fixtures() {
     for k in [
         "recall",
         "precision",
+        "flower_count_abs_err",
+        "flower_count_exact",
         "centre_err_mm",
         "canopy_radius_err_pct",
         "laser_err_px",
@@ -247,6 +249,11 @@ fn eval_refuses_a_missing_folder_and_scores_the_committed_fixtures() {
     // docs/vision.md); the laser spot meets its target.
     assert!(s["laser_err_px"]["median"].as_f64().unwrap() <= 0.5, "{s}");
     assert!(s["recall"].as_f64().unwrap() >= 0.935, "{s}");
+    // Flowers counted within one of the truth on the median (1 measured).
+    assert!(
+        s["flower_count_abs_err"]["median"].as_f64().unwrap() <= 2.0,
+        "{s}"
+    );
     let fitted = &s["centre_err_mm_rim_fitted"];
     assert!(fitted["n"].as_u64().unwrap() >= 150, "{s}");
     assert!(fitted["median"].as_f64().unwrap() <= 3.5, "{s}");

@@ -36,6 +36,8 @@ pub struct FrameEval {
     pub centre_err_px: Vec<f64>,
     /// Relative canopy-radius errors of unclipped true positives.
     pub canopy_radius_rel_err: Vec<f64>,
+    /// Flower-count errors (found less true) of unclipped true positives.
+    pub flower_count_err: Vec<i64>,
     /// Laser spot error (px), when both exist.
     pub laser_err_px: Option<f64>,
     /// Laser spot error (mm at the hit), when both exist.
@@ -156,6 +158,10 @@ pub fn evaluate_frame(d: &FrameDetections, gt: &GroundTruth, robot: &RobotModel)
         if !p.clipped && t.canopy_radius_px > 0.0 {
             e.canopy_radius_rel_err
                 .push((p.canopy_radius_px - t.canopy_radius_px).abs() / t.canopy_radius_px);
+        }
+        if !p.clipped {
+            e.flower_count_err
+                .push(i64::from(p.flowers) - i64::from(t.flowers));
         }
     }
     e.false_positives += det_used.iter().filter(|u| !**u).count();
@@ -280,6 +286,10 @@ pub struct Summary {
     pub centre_err_mm_placed: Stats,
     /// Canopy radius error (%).
     pub canopy_radius_err_pct: Stats,
+    /// Absolute flower-count error per unclipped plant.
+    pub flower_count_abs_err: Stats,
+    /// Share of unclipped plants whose flowers were counted exactly.
+    pub flower_count_exact: f64,
     /// Laser spot error (px).
     pub laser_err_px: Stats,
     /// Laser spot error (mm).
@@ -314,6 +324,10 @@ fn summarise_refs(frames: &[&FrameEval]) -> Summary {
     let fp = sum(|e| e.false_positives);
     let mi = sum(|e| e.misses);
     let ratio = |a: usize, b: usize| if b == 0 { 1.0 } else { a as f64 / b as f64 };
+    let flower_abs: Vec<f64> = frames
+        .iter()
+        .flat_map(|e| e.flower_count_err.iter().map(|d| d.unsigned_abs() as f64))
+        .collect();
     let radius: Vec<f64> = cat(|e| &e.canopy_radius_rel_err)
         .iter()
         .map(|v| v * 100.0)
@@ -330,6 +344,12 @@ fn summarise_refs(frames: &[&FrameEval]) -> Summary {
         centre_err_mm_rim_fitted: Stats::of(&match_errs(frames, true)),
         centre_err_mm_placed: Stats::of(&match_errs(frames, false)),
         canopy_radius_err_pct: Stats::of(&radius),
+        flower_count_abs_err: Stats::of(&flower_abs),
+        flower_count_exact: if flower_abs.is_empty() {
+            f64::NAN
+        } else {
+            flower_abs.iter().filter(|e| **e == 0.0).count() as f64 / flower_abs.len() as f64
+        },
         laser_err_px: Stats::of(
             &frames
                 .iter()
@@ -416,6 +436,20 @@ mod tests {
             (s.centre_err_mm_placed.n, s.centre_err_mm_placed.max),
             (1, 20.0)
         );
+    }
+
+    #[test]
+    fn flower_counts_are_scored_per_plant() {
+        let a = FrameEval {
+            flower_count_err: vec![0, -2, 1, 0],
+            ..Default::default()
+        };
+        let s = summarise(&[a]);
+        assert_eq!(
+            (s.flower_count_abs_err.n, s.flower_count_abs_err.max),
+            (4, 2.0)
+        );
+        assert!((s.flower_count_exact - 0.5).abs() < 1e-12);
     }
 
     #[test]

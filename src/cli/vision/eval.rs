@@ -156,6 +156,11 @@ pub fn run(a: EvalArgs) -> anyhow::Result<ExitCode> {
             "canopy radius     {}",
             fmt_stats(&s.canopy_radius_err_pct, "%")
         );
+        println!(
+            "flower count      {}; exact on {:.1} % of plants",
+            fmt_stats(&s.flower_count_abs_err, "flowers"),
+            100.0 * s.flower_count_exact
+        );
         println!("laser spot        {}", fmt_stats(&s.laser_err_px, "px"));
         println!("laser spot        {}", fmt_stats(&s.laser_err_mm, "mm"));
         println!(
