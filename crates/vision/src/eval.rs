@@ -76,8 +76,6 @@ pub struct Match {
     pub rim_fitted: bool,
     /// The share of the true rim hidden by leaves (0..1).
     pub rim_occluded: f64,
-    /// Pot-centre error (px).
-    pub err_px: f64,
     /// The detected pot centre less the true one (u, v px).
     pub offset_px: [f64; 2],
     /// The true pot centre (u, v px).
@@ -147,7 +145,6 @@ pub fn evaluate_frame(d: &FrameDetections, gt: &GroundTruth, robot: &RobotModel)
             id: t.id.clone(),
             rim_fitted: p.pot_radius_px.is_some(),
             rim_occluded: t.rim_occluded,
-            err_px: dist,
             offset_px: [
                 p.center_px[0] - t.pot_centre_px[0],
                 p.center_px[1] - t.pot_centre_px[1],

@@ -7,16 +7,17 @@ use super::masks::Masks;
 use super::measure::{trusted, upper_median};
 use super::{pot, DetectError};
 
-/// A canopy-placed stem nearer than this many rim radii to a node of the
-/// pot grid moved to the node until 2026-12-21 (now [`NODE_SNAP`]); the
-/// grid's agreement tests still judge the stems this near. Nodes predict stems better than the canopy
-/// (in a Python replay over the fixtures and seven other sets, 0.30 -> 0.19
-/// pot radii at the median over the 219 stems within 1.3 radii of one);
-/// of 0.9-1.5, 1.2 did best. With the grid's nodes as candidates for
-/// hidden plants and the agreement test, on the fixtures, five standard
-/// and five held-out seeds: recall 0.921 -> 0.927, 0.896 -> 0.911 and
-/// 0.888 -> 0.890; precision 0.948 -> 0.951, 0.931 -> 0.933 and 0.959 ->
-/// 0.956; centre medians 7.6 -> 7.2, 8.6 -> 8.2 and 6.5 -> 5.8 mm.
+/// The stems within this many rim radii of a node are the ones the grid's
+/// agreement tests judge. Until 2026-12-21 it was also how far a
+/// canopy-placed stem moved to a node (now [`NODE_SNAP`]): nodes predict
+/// stems better than the canopy (in a Python replay over the fixtures and
+/// seven other sets, 0.30 -> 0.19 pot radii at the median over the 219
+/// stems within 1.3 radii of one); of 0.9-1.5, 1.2 did best then. With the
+/// grid's nodes as candidates for hidden plants and the agreement test, on
+/// the fixtures, five standard and five held-out seeds: recall 0.921 ->
+/// 0.927, 0.896 -> 0.911 and 0.888 -> 0.890; precision 0.948 -> 0.951,
+/// 0.931 -> 0.933 and 0.959 -> 0.956; centre medians 7.6 -> 7.2, 8.6 ->
+/// 8.2 and 6.5 -> 5.8 mm.
 pub(super) const LATTICE_SNAP: f64 = 1.2;
 
 /// How far (rim radii) a canopy-placed stem may be from a node and still

@@ -121,7 +121,7 @@ pub fn under_canopy(
     stems.extend(rims.iter().map(|rim| rim.center));
     let mut out = rims
         .iter()
-        .map(|rim| cell_measure(f, rim.center, rim.radius, &stems))
+        .map(|rim| cell_measure(f, rim.center, Some(rim.radius), &stems))
         .collect::<Result<Vec<_>, _>>()?;
     // The covered nodes, each away from every stem and from the nodes
     // taken before it.
@@ -134,11 +134,7 @@ pub fn under_canopy(
     }
     stems.extend(&nodes);
     for q in nodes {
-        let mut d = cell_measure(f, q, f.r * s, &stems)?;
-        d.pot_radius_px = None;
-        // As a canopy-placed plant's (no rim): 0.1 less.
-        d.confidence = (d.confidence - 0.1).max(0.0);
-        out.push(d);
+        out.push(cell_measure(f, q, None, &stems)?);
     }
     Ok(out)
 }
@@ -177,29 +173,23 @@ fn search(
             continue;
         }
         let node_covered = t.is_node && covered((cx, cy), COVERED_RADIUS * cr) >= COVERED_SHARE;
-        let Some(rim) = pot::fit_rim(f.edges, Some(m), full, f.r * s, (sx, sy), t.octants)? else {
-            if node_covered {
-                covered_nodes.push(full);
-            }
-            continue;
-        };
-        let mid = measure::full_to_work(f.scale, rim.center);
-        let taken = out
-            .iter()
-            .any(|o| (o.center[0] - rim.center[0]).hypot(o.center[1] - rim.center[1]) < f.r * s);
-        let shift = (rim.center[0] - full[0]).hypot(rim.center[1] - full[1]);
-        if rim.support_frac < t.support
-            || shift > t.max_shift * f.r * s
-            || covered(mid, 0.5 * rim.radius / s) <= t.inner_canopy
-            || near(rim.center, found, SEPARATION * f.r * s)
-            || taken
-        {
-            if node_covered {
-                covered_nodes.push(full);
-            }
-            continue;
+        let passed =
+            pot::fit_rim(f.edges, Some(m), full, f.r * s, (sx, sy), t.octants)?.filter(|rim| {
+                let mid = measure::full_to_work(f.scale, rim.center);
+                let shift = (rim.center[0] - full[0]).hypot(rim.center[1] - full[1]);
+                rim.support_frac >= t.support
+                    && shift <= t.max_shift * f.r * s
+                    && covered(mid, 0.5 * rim.radius / s) > t.inner_canopy
+                    && !near(rim.center, found, SEPARATION * f.r * s)
+                    && !out.iter().any(|o| {
+                        (o.center[0] - rim.center[0]).hypot(o.center[1] - rim.center[1]) < f.r * s
+                    })
+            });
+        match passed {
+            Some(rim) => out.push(rim),
+            None if node_covered => covered_nodes.push(full),
+            None => {}
         }
-        out.push(rim);
     }
     Ok(Found {
         rims: out,
@@ -209,11 +199,12 @@ fn search(
 
 /// A hidden plant's measures from its canopy cell: the canopy pixels
 /// within [`REACH`] pot radii nearer its `stem` (full-res px; its rim's
-/// radius `radius`) than any of `stems` (all the frame's plants).
+/// radius `pot_radius`, when one was fitted) than any of `stems` (all the
+/// frame's plants).
 fn cell_measure(
     f: &Frame<'_>,
     stem: [f64; 2],
-    radius: f64,
+    pot_radius: Option<f64>,
     stems: &[[f64; 2]],
 ) -> Result<PlantDetection, DetectError> {
     let m = f.masks;
@@ -267,7 +258,7 @@ fn cell_measure(
             ext[sct] = ext[sct].max(dx.hypot(dy) + 0.5);
         }
     }
-    let rp = radius / s;
+    let rp = pot_radius.map_or(f.r, |r| r / s);
     let canopy_r = measure::mean_extent(&ext).unwrap_or(rp);
     let centre = if area > 0.0 {
         measure::work_to_full(f.scale, su / area, sv / area)
@@ -277,13 +268,14 @@ fn cell_measure(
     let flowers =
         measure::count_flowers_in(m, (x0 as i32, y0 as i32, x1 as i32, y1 as i32), f.r, owns)?;
     let fill = (area / (std::f64::consts::PI * f.r * f.r)).min(1.0);
-    let mut confidence = 0.45 + 0.35 * fill + 0.2;
+    // As for the plants measured from their own region (see `measure`).
+    let mut confidence = 0.45 + 0.35 * fill + if pot_radius.is_some() { 0.2 } else { 0.1 };
     if border {
         confidence *= 0.8;
     }
     Ok(PlantDetection {
         center_px: stem,
-        pot_radius_px: Some(radius),
+        pot_radius_px: pot_radius,
         canopy_center_px: centre,
         canopy_radius_px: canopy_r * s,
         canopy_area_px: area * sx * sy,

@@ -217,8 +217,6 @@ pub fn measure_all(
             }
         });
     }
-    // The canopy-placed stems move to the grid's nodes, unless the grid
-    // disagrees with them as a whole (see `grid_agrees`).
     // Without rims enough for a grid (closed canopies), the grid through
     // the stems themselves, where it explains them closely; one that
     // explains them less closely still shows where to look for hidden
@@ -231,6 +229,8 @@ pub fn measure_all(
             (within(STEM_GRID_SPREAD_MAX), within(SEARCH_GRID_SPREAD_MAX))
         }
     };
+    // The canopy-placed stems move to the grid's nodes, unless the grid
+    // disagrees with them as a whole (see `grid_agrees`).
     let fitted = grid.is_some();
     let grid = grid.filter(|g| grid_agrees(g, &stems, r_frame));
     tracing::debug!(
