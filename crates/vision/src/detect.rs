@@ -26,6 +26,7 @@
 //! pixel (pixel centres at +0.5), as the camera model and ground truth do.
 
 pub mod baseline;
+pub mod extent;
 pub mod grid_prior;
 pub mod hidden;
 pub mod lattice;

@@ -82,6 +82,15 @@ pub struct Match {
     pub true_px: [f64; 2],
     /// Pot-centre error (mm), when the frame's camera maps it.
     pub err_mm: Option<f64>,
+    /// Detected canopy radius less the true one, over the true one (signed;
+    /// none for clipped detections and empty truths).
+    pub canopy_radius_rel_err: Option<f64>,
+    /// The true canopy radius (px).
+    pub true_canopy_radius_px: f64,
+    /// Detected flowers less true ones (none for clipped detections).
+    pub flower_err: Option<i64>,
+    /// The true flower count.
+    pub true_flowers: u32,
 }
 
 /// Compare one frame's detections with its ground truth.
@@ -141,6 +150,9 @@ pub fn evaluate_frame(d: &FrameDetections, gt: &GroundTruth, robot: &RobotModel)
             .and_then(|v| v.pixel_to_plane(p.center_px, t.position.x))
             .map(|q| q.distance(&t.position));
         e.centre_err_mm.extend(err_mm);
+        let canopy_rel = (!p.clipped && t.canopy_radius_px > 0.0)
+            .then(|| (p.canopy_radius_px - t.canopy_radius_px) / t.canopy_radius_px);
+        let flower_err = (!p.clipped).then(|| i64::from(p.flowers) - i64::from(t.flowers));
         e.matches.push(Match {
             id: t.id.clone(),
             rim_fitted: p.pot_radius_px.is_some(),
@@ -151,15 +163,13 @@ pub fn evaluate_frame(d: &FrameDetections, gt: &GroundTruth, robot: &RobotModel)
             ],
             true_px: t.pot_centre_px,
             err_mm,
+            canopy_radius_rel_err: canopy_rel,
+            true_canopy_radius_px: t.canopy_radius_px,
+            flower_err,
+            true_flowers: t.flowers,
         });
-        if !p.clipped && t.canopy_radius_px > 0.0 {
-            e.canopy_radius_rel_err
-                .push((p.canopy_radius_px - t.canopy_radius_px).abs() / t.canopy_radius_px);
-        }
-        if !p.clipped {
-            e.flower_count_err
-                .push(i64::from(p.flowers) - i64::from(t.flowers));
-        }
+        e.canopy_radius_rel_err.extend(canopy_rel.map(f64::abs));
+        e.flower_count_err.extend(flower_err);
     }
     e.false_positives += det_used.iter().filter(|u| !**u).count();
     e.false_px = d

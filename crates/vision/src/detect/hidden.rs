@@ -18,6 +18,7 @@
 
 use opencv::prelude::*;
 
+use super::extent;
 use super::lattice::Lattice;
 use super::masks::Masks;
 use super::measure::{self, SECTORS};
@@ -259,7 +260,7 @@ fn cell_measure(
         }
     }
     let rp = pot_radius.map_or(f.r, |r| r / s);
-    let canopy_r = measure::mean_extent(&ext).unwrap_or(rp);
+    let canopy_r = extent::mean_extent(&ext).unwrap_or(rp);
     let centre = if area > 0.0 {
         measure::work_to_full(f.scale, su / area, sv / area)
     } else {

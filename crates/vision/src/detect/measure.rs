@@ -14,7 +14,7 @@ use super::grid_prior::{
 use super::lattice::Lattice;
 use super::masks::Masks;
 use super::segment::Segmentation;
-use super::{hidden, parallax, pot};
+use super::{extent, hidden, masks, parallax, pot};
 use super::{DetectError, DetectParams, PlantDetection};
 
 /// Working pixels at the frame's edge where the mask's morphology (zero
@@ -247,6 +247,10 @@ pub fn measure_all(
             }
         }
     }
+    // The canopy without its thin parts (a green rim's ring), for
+    // `extent::is_green_rim`.
+    let thick_mask = masks::morph(&m.canopy, imgproc::MORPH_OPEN, extent::THIN_RADIUS_PX)?;
+    let thick = thick_mask.data_bytes()?;
     let mut out = Vec::new();
     for (i, &k) in kept.iter().enumerate() {
         let a = &acc[k];
@@ -264,28 +268,45 @@ pub fn measure_all(
         // 4.5 % on held-out renders).
         let axis = parallax::from_stem(center, pp, k_frame);
         let (ax, ay) = full_to_work((sx, sy), axis);
-        let mut ext = [0.0f64; SECTORS];
+        // A green pot's rim is no canopy (see `extent`).
+        let green_rim = pot_r
+            .map(|pr| extent::RimCircle {
+                centre: (cwx, cwy),
+                radius: pr / s,
+            })
+            .filter(|&c| extent::is_green_rim(canopy, thick, (w, h), c));
+        let mut ext = extent::SectorExtent::default();
         for y in a.y0.max(0) as usize..=a.y1 as usize {
             for x in a.x0.max(0) as usize..=a.x1 as usize {
                 let i = y * w + x;
                 if labels[i] != label || canopy[i] == 0 {
                     continue;
                 }
+                if green_rim.is_some_and(|c| c.band_holds(x as f64, y as f64)) {
+                    continue;
+                }
                 let (dx, dy) = (x as f64 - ax, y as f64 - ay);
                 let sct = sector_at(dx, dy);
                 // Surely no farther than the sector's farthest point so
-                // far: no hypot (most pixels are not the farthest).
-                let e = ext[sct];
+                // far less half a pixel: no hypot (most pixels are not the
+                // farthest), and nothing `SectorExtent::add` would keep.
+                let e = ext.get(sct);
                 if e > 0.5 && pot::surely_outside(dx * dx + dy * dy, e - 0.5, f64::INFINITY) {
                     continue;
                 }
-                let d = pot::dist(dx, dy) + 0.5;
-                if d > e {
-                    ext[sct] = d;
-                }
+                let borders = x > 0
+                    && y > 0
+                    && x + 1 < w
+                    && y + 1 < h
+                    && [i - 1, i + 1, i - w, i + w]
+                        .iter()
+                        .any(|&q| labels[q] >= 2 && labels[q] != label && canopy[q] != 0);
+                ext.add(sct, pot::dist(dx, dy) + 0.5, borders);
             }
         }
-        let canopy_r = mean_extent(&ext).unwrap_or((a.area / std::f64::consts::PI).sqrt());
+        let canopy_r = ext
+            .radius()
+            .unwrap_or((a.area / std::f64::consts::PI).sqrt());
         let outline = outline_of(labels, canopy, label, a, w)?
             .into_iter()
             .map(|(x, y)| to_full(x, y))
@@ -505,25 +526,6 @@ fn free_arc_centre(
         return None;
     }
     Some((c.0, c.1))
-}
-
-/// The canopy radius as the ground truth defines it: the mean over the
-/// sectors of the farthest canopy point, empty sectors filled from their
-/// neighbours; `None` when every sector is empty.
-pub(crate) fn mean_extent(ext: &[f64; SECTORS]) -> Option<f64> {
-    if ext.iter().all(|e| *e <= 0.0) {
-        return None;
-    }
-    let mut e = *ext;
-    while e.iter().any(|v| *v <= 0.0) {
-        let prev = e;
-        for b in 0..SECTORS {
-            if prev[b] <= 0.0 {
-                e[b] = prev[(b + SECTORS - 1) % SECTORS].max(prev[(b + 1) % SECTORS]);
-            }
-        }
-    }
-    Some(e.iter().sum::<f64>() / SECTORS as f64)
 }
 
 fn sector_of(angle: f64) -> usize {

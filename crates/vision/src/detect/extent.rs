@@ -1,0 +1,292 @@
+//! A canopy's radius from its extent per sector about the plant's axis.
+//!
+//! The radius is the mean over [`SECTORS`] directions of the farthest
+//! canopy pixel, as the ground truth defines it (the farthest leaf point per
+//! direction). Two things make the visible extent differ from the plant's:
+//!
+//! - **Cut sectors.** Where a neighbour's canopy lies over this one's edge,
+//!   the region stops at the neighbour, and the leaves go on beneath it. A
+//!   sector whose farthest pixels border a neighbour's canopy is raised to
+//!   the median of the uncut sectors, when at least [`MIN_FREE_SHARE`] of
+//!   the sectors are uncut (the leaves of one plant are alike in length).
+//! - **Green rims.** A green plastic pot's rim is as green as the leaves,
+//!   and where the leaves touch it the rim joins the canopy: a plant smaller
+//!   than its pot came out as large as the rim. A rim is taken for a green
+//!   one when a thin canopy ring (canopy that an opening of radius
+//!   [`THIN_RADIUS_PX`] removes) lies on it along at least
+//!   [`GREEN_RIM_SHARE`] of its circle; the rim's band is then left out of
+//!   the extent. Leaves overhanging the rim still count beyond the band.
+//!
+//! Measured when introduced (canopy-radius error, median): fixtures 4.28
+//! -> 3.92 % (`serra vision eval`); the per-plant errors pooled over ten
+//! 800 x 600 renders, 6.48 -> 5.52 % (standard) and 4.49 -> 4.40 %
+//! (held-out), and over six 1280 x 960 renders, 7.07 -> 6.20 % and 3.23 ->
+//! 3.07 %. Green pots alone (standard renders): signed median +6.5 -> +3.5 %.
+
+use super::measure::SECTORS;
+use super::pot;
+
+/// Opening radius (working px) that removes a rim's thin ring but not a
+/// leaf: a rim's lip is 1-2 px at working resolution (pot radius 12-16 px),
+/// a leaf several times that.
+pub const THIN_RADIUS_PX: i32 = 2;
+/// The share of a rim's circle on which a thin canopy ring must lie for the
+/// rim to be taken for a green pot's.
+pub const GREEN_RIM_SHARE: f64 = 0.15;
+/// The half-width of a green rim's band left out of the extent: this share
+/// of the rim radius plus one pixel.
+pub const RIM_BAND: f64 = 0.1;
+/// The least share of uncut sectors from which cut sectors are raised.
+pub const MIN_FREE_SHARE: f64 = 0.15;
+/// Rays sampled on a rim's circle by [`is_green_rim`].
+const RIM_RAYS: usize = 64;
+
+/// The farthest canopy pixel per sector, and per sector the farthest one
+/// that borders a neighbour's canopy.
+#[derive(Debug, Clone)]
+pub struct SectorExtent {
+    ext: [f64; SECTORS],
+    cut: [f64; SECTORS],
+}
+
+impl Default for SectorExtent {
+    fn default() -> Self {
+        Self {
+            ext: [0.0; SECTORS],
+            cut: [0.0; SECTORS],
+        }
+    }
+}
+
+impl SectorExtent {
+    /// The farthest extent so far of sector `sct`.
+    pub fn get(&self, sct: usize) -> f64 {
+        self.ext[sct]
+    }
+
+    /// A canopy pixel at distance `d` in sector `sct`; `borders_neighbour`
+    /// when it touches another plant's canopy. Pixels nearer than the
+    /// sector's extent less half a pixel may be left out by the caller: they
+    /// change neither the extent nor whether the sector is cut.
+    pub fn add(&mut self, sct: usize, d: f64, borders_neighbour: bool) {
+        if d > self.ext[sct] {
+            self.ext[sct] = d;
+        }
+        if borders_neighbour && d > self.cut[sct] {
+            self.cut[sct] = d;
+        }
+    }
+
+    /// Whether sector `sct` ends against a neighbour's canopy: its farthest
+    /// pixel, within half a pixel, borders one.
+    pub fn is_cut(&self, sct: usize) -> bool {
+        self.cut[sct] > 0.0 && self.cut[sct] + 0.5 >= self.ext[sct]
+    }
+
+    /// The canopy radius: cut sectors raised to the median of the uncut
+    /// ones (see the module's doc), then [`mean_extent`]. `None` when no
+    /// sector holds a pixel.
+    pub fn radius(&self) -> Option<f64> {
+        let mut ext = self.ext;
+        let mut free: Vec<f64> = (0..SECTORS)
+            .filter(|&b| !self.is_cut(b) && ext[b] > 0.0)
+            .map(|b| ext[b])
+            .collect();
+        if free.len() as f64 >= MIN_FREE_SHARE * SECTORS as f64 {
+            free.sort_by(f64::total_cmp);
+            let med = free[free.len() / 2];
+            for (b, e) in ext.iter_mut().enumerate() {
+                if self.is_cut(b) && *e < med {
+                    *e = med;
+                }
+            }
+        }
+        mean_extent(&ext)
+    }
+}
+
+/// Mean of the sector extents, empty sectors filled from their neighbours
+/// (a star-shaped outline's gaps); `None` when every sector is empty.
+pub fn mean_extent(ext: &[f64; SECTORS]) -> Option<f64> {
+    if ext.iter().all(|e| *e <= 0.0) {
+        return None;
+    }
+    let mut e = *ext;
+    while e.iter().any(|v| *v <= 0.0) {
+        let prev = e;
+        for b in 0..SECTORS {
+            if prev[b] <= 0.0 {
+                e[b] = prev[(b + SECTORS - 1) % SECTORS].max(prev[(b + 1) % SECTORS]);
+            }
+        }
+    }
+    Some(e.iter().sum::<f64>() / SECTORS as f64)
+}
+
+/// A rim's circle (working px): centre and radius.
+#[derive(Debug, Clone, Copy)]
+pub struct RimCircle {
+    /// Centre (x, y).
+    pub centre: (f64, f64),
+    /// Radius.
+    pub radius: f64,
+}
+
+impl RimCircle {
+    /// Whether `(x, y)` lies in the rim's band (see [`RIM_BAND`]).
+    pub fn band_holds(&self, x: f64, y: f64) -> bool {
+        let d = pot::dist(x - self.centre.0, y - self.centre.1) - self.radius;
+        d.abs() < RIM_BAND * self.radius + 1.0
+    }
+}
+
+/// Whether a rim is a green pot's: on at least [`GREEN_RIM_SHARE`] of the
+/// rays in view, a canopy pixel that the opening `thick` removed lies within
+/// a pixel of the circle. `canopy` and `thick` are `w` x `h` masks.
+pub fn is_green_rim(canopy: &[u8], thick: &[u8], (w, h): (usize, usize), rim: RimCircle) -> bool {
+    let (mut seen, mut thin) = (0usize, 0usize);
+    for j in 0..RIM_RAYS {
+        let a = j as f64 / RIM_RAYS as f64 * std::f64::consts::TAU;
+        let (c, s) = (a.cos(), a.sin());
+        let mut in_view = false;
+        let mut ring = false;
+        for dr in [-1.0, 0.0, 1.0] {
+            let r = rim.radius + dr;
+            let (x, y) = (
+                (rim.centre.0 + r * c).round(),
+                (rim.centre.1 + r * s).round(),
+            );
+            if x < 0.0 || y < 0.0 || x >= w as f64 || y >= h as f64 {
+                continue;
+            }
+            let q = y as usize * w + x as usize;
+            in_view = true;
+            ring |= canopy[q] != 0 && thick[q] == 0;
+        }
+        seen += usize::from(in_view);
+        thin += usize::from(ring);
+    }
+    seen > 0 && thin as f64 >= GREEN_RIM_SHARE * seen as f64
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A round canopy of radius `r` about the origin, `cut` sectors
+    /// (from sector 0) stopped at `stop` against a neighbour.
+    fn extent(r: f64, cut: usize, stop: f64) -> SectorExtent {
+        let mut e = SectorExtent::default();
+        for b in 0..SECTORS {
+            if b < cut {
+                e.add(b, stop, true);
+            } else {
+                e.add(b, r, false);
+            }
+        }
+        e
+    }
+
+    #[test]
+    fn cut_sectors_take_the_median_of_the_free_ones() {
+        let e = extent(30.0, 24, 18.0);
+        assert!(e.is_cut(0) && !e.is_cut(30));
+        assert!((e.radius().unwrap() - 30.0).abs() < 1e-9);
+        // Without the rule the radius would be the plain mean.
+        let plain = (24.0 * 18.0 + 48.0 * 30.0) / 72.0;
+        assert!((mean_extent(&e.ext).unwrap() - plain).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_sector_is_cut_only_where_it_ends_at_the_neighbour() {
+        let mut e = SectorExtent::default();
+        // Borders a neighbour well inside, then reaches on to 30.
+        e.add(3, 12.0, true);
+        e.add(3, 30.0, false);
+        assert!(!e.is_cut(3));
+        e.add(4, 29.7, true);
+        e.add(4, 30.0, false);
+        assert!(e.is_cut(4));
+    }
+
+    #[test]
+    fn too_few_free_sectors_leave_the_extent_as_seen() {
+        let e = extent(30.0, 66, 18.0);
+        let seen = (66.0 * 18.0 + 6.0 * 30.0) / 72.0;
+        assert!((e.radius().unwrap() - seen).abs() < 1e-9);
+    }
+
+    #[test]
+    fn mean_extent_fills_empty_sectors_and_needs_one() {
+        assert_eq!(mean_extent(&[0.0; SECTORS]), None);
+        let mut ext = [0.0; SECTORS];
+        ext[0] = 10.0;
+        assert_eq!(mean_extent(&ext), Some(10.0));
+    }
+
+    /// A `w` x `h` mask with a ring of width `width` at radius `r` about
+    /// (cx, cy), plus a solid disc of radius `leaf` at (lx, ly).
+    fn ring_mask(w: usize, h: usize, r: f64, width: f64, leaf: (f64, f64, f64)) -> Vec<u8> {
+        let (cx, cy) = (0.5 * w as f64, 0.5 * h as f64);
+        let mut m = vec![0u8; w * h];
+        for y in 0..h {
+            for x in 0..w {
+                let (fx, fy) = (x as f64, y as f64);
+                let d = (fx - cx).hypot(fy - cy);
+                let on_ring = width > 0.0 && (d - r).abs() <= 0.5 * width;
+                let on_leaf = (fx - leaf.0).hypot(fy - leaf.1) <= leaf.2;
+                if on_ring || on_leaf {
+                    m[y * w + x] = 255;
+                }
+            }
+        }
+        m
+    }
+
+    /// An opening by a disc of radius 2 (as `THIN_RADIUS_PX`), by hand.
+    fn open2(m: &[u8], w: usize, h: usize) -> Vec<u8> {
+        let disc: Vec<(i64, i64)> = (-2i64..=2)
+            .flat_map(|dy| (-2i64..=2).map(move |dx| (dx, dy)))
+            .filter(|(dx, dy)| dx * dx + dy * dy <= 4)
+            .collect();
+        let at = |m: &[u8], x: i64, y: i64| {
+            x >= 0
+                && y >= 0
+                && (x as usize) < w
+                && (y as usize) < h
+                && m[y as usize * w + x as usize] != 0
+        };
+        let pass = |src: &[u8], erode: bool| {
+            let mut out = vec![0u8; w * h];
+            for y in 0..h as i64 {
+                for x in 0..w as i64 {
+                    let hit = |&(dx, dy): &(i64, i64)| at(src, x + dx, y + dy);
+                    let v = if erode {
+                        disc.iter().all(hit)
+                    } else {
+                        disc.iter().any(hit)
+                    };
+                    out[y as usize * w + x as usize] = if v { 255 } else { 0 };
+                }
+            }
+            out
+        };
+        pass(&pass(m, true), false)
+    }
+
+    #[test]
+    fn a_thin_ring_on_the_rim_is_a_green_rim_and_a_leaf_is_not() {
+        let (w, h) = (80, 80);
+        let rim = RimCircle {
+            centre: (40.0, 40.0),
+            radius: 16.0,
+        };
+        // A green pot: a 2 px ring, with a leaf lying on it.
+        let green = ring_mask(w, h, 16.0, 2.0, (52.0, 40.0, 6.0));
+        assert!(is_green_rim(&green, &open2(&green, w, h), (w, h), rim));
+        // A terracotta pot: the same leaf over the rim, no ring.
+        let plain = ring_mask(w, h, 16.0, 0.0, (52.0, 40.0, 6.0));
+        assert!(!is_green_rim(&plain, &open2(&plain, w, h), (w, h), rim));
+        assert!(rim.band_holds(56.0, 40.0) && !rim.band_holds(60.0, 40.0));
+    }
+}
