@@ -60,20 +60,24 @@ impl Default for SectorExtent {
 
 impl SectorExtent {
     /// The farthest extent so far of sector `sct`.
+    #[inline]
     pub fn get(&self, sct: usize) -> f64 {
         self.ext[sct]
     }
 
     /// A canopy pixel at distance `d` in sector `sct`; `borders_neighbour`
-    /// when it touches another plant's canopy. Pixels nearer than the
-    /// sector's extent less half a pixel may be left out by the caller: they
-    /// change neither the extent nor whether the sector is cut.
-    pub fn add(&mut self, sct: usize, d: f64, borders_neighbour: bool) {
+    /// tells whether it touches another plant's canopy, asked only where
+    /// that could make the sector cut (within half a pixel of its farthest
+    /// extent so far, and farther than its cut so far). Pixels nearer than
+    /// the sector's extent less half a pixel may be left out by the caller:
+    /// they change neither the extent nor whether the sector is cut.
+    #[inline]
+    pub fn add(&mut self, sct: usize, d: f64, borders_neighbour: impl FnOnce() -> bool) {
+        if d + 0.5 >= self.ext[sct] && d > self.cut[sct] && borders_neighbour() {
+            self.cut[sct] = d;
+        }
         if d > self.ext[sct] {
             self.ext[sct] = d;
-        }
-        if borders_neighbour && d > self.cut[sct] {
-            self.cut[sct] = d;
         }
     }
 
@@ -179,9 +183,9 @@ mod tests {
         let mut e = SectorExtent::default();
         for b in 0..SECTORS {
             if b < cut {
-                e.add(b, stop, true);
+                e.add(b, stop, || true);
             } else {
-                e.add(b, r, false);
+                e.add(b, r, || false);
             }
         }
         e
@@ -201,11 +205,11 @@ mod tests {
     fn a_sector_is_cut_only_where_it_ends_at_the_neighbour() {
         let mut e = SectorExtent::default();
         // Borders a neighbour well inside, then reaches on to 30.
-        e.add(3, 12.0, true);
-        e.add(3, 30.0, false);
+        e.add(3, 12.0, || true);
+        e.add(3, 30.0, || false);
         assert!(!e.is_cut(3));
-        e.add(4, 29.7, true);
-        e.add(4, 30.0, false);
+        e.add(4, 29.7, || true);
+        e.add(4, 30.0, || false);
         assert!(e.is_cut(4));
     }
 

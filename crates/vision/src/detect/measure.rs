@@ -282,9 +282,6 @@ pub fn measure_all(
                 if labels[i] != label || canopy[i] == 0 {
                     continue;
                 }
-                if green_rim.is_some_and(|c| c.band_holds(x as f64, y as f64)) {
-                    continue;
-                }
                 let (dx, dy) = (x as f64 - ax, y as f64 - ay);
                 let sct = sector_at(dx, dy);
                 // Surely no farther than the sector's farthest point so
@@ -294,13 +291,18 @@ pub fn measure_all(
                 if e > 0.5 && pot::surely_outside(dx * dx + dy * dy, e - 0.5, f64::INFINITY) {
                     continue;
                 }
-                let borders = x > 0
-                    && y > 0
-                    && x + 1 < w
-                    && y + 1 < h
-                    && [i - 1, i + 1, i - w, i + w]
-                        .iter()
-                        .any(|&q| labels[q] >= 2 && labels[q] != label && canopy[q] != 0);
+                if green_rim.is_some_and(|c| c.band_holds(x as f64, y as f64)) {
+                    continue;
+                }
+                let borders = || {
+                    x > 0
+                        && y > 0
+                        && x + 1 < w
+                        && y + 1 < h
+                        && [i - 1, i + 1, i - w, i + w]
+                            .iter()
+                            .any(|&q| labels[q] >= 2 && labels[q] != label && canopy[q] != 0)
+                };
                 ext.add(sct, pot::dist(dx, dy) + 0.5, borders);
             }
         }
