@@ -176,6 +176,28 @@ pub fn is_green_rim(canopy: &[u8], thick: &[u8], (w, h): (usize, usize), rim: Ri
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// Raising cut sectors never lowers the radius and never lifts it
+        /// past the farthest sector; with no sector cut it is the plain mean.
+        #[test]
+        fn raised_radius_lies_between_the_seen_mean_and_the_farthest_sector(
+            sectors in proptest::collection::vec((1.0f64..80.0, any::<bool>()), SECTORS),
+        ) {
+            let mut e = SectorExtent::default();
+            let mut plain = SectorExtent::default();
+            for (b, &(d, cut)) in sectors.iter().enumerate() {
+                e.add(b, d, || cut);
+                plain.add(b, d, || false);
+            }
+            let seen = mean_extent(&e.ext).unwrap();
+            let far = e.ext.iter().cloned().fold(0.0, f64::max);
+            let r = e.radius().unwrap();
+            prop_assert!(r >= seen - 1e-9 && r <= far + 1e-9, "{r} not in [{seen}, {far}]");
+            prop_assert!((plain.radius().unwrap() - seen).abs() < 1e-9);
+        }
+    }
 
     /// A round canopy of radius `r` about the origin, `cut` sectors
     /// (from sector 0) stopped at `stop` against a neighbour.
