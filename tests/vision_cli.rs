@@ -254,6 +254,15 @@ fn eval_refuses_a_missing_folder_and_scores_the_committed_fixtures() {
         s["flower_count_abs_err"]["median"].as_f64().unwrap() <= 2.0,
         "{s}"
     );
+    // Free directions scored against the truth's rim cover (68.7 % of 284
+    // in free sectors, 72.9 % of the free runs found, measured).
+    let free = &s["free_directions"];
+    assert!(free["reported"].as_u64().unwrap() >= 200, "{s}");
+    assert!(
+        s["free_direction_precision"].as_f64().unwrap() >= 0.65,
+        "{s}"
+    );
+    assert!(s["free_run_recall"].as_f64().unwrap() >= 0.65, "{s}");
     let fitted = &s["centre_err_mm_rim_fitted"];
     assert!(fitted["n"].as_u64().unwrap() >= 150, "{s}");
     assert!(fitted["median"].as_f64().unwrap() <= 3.5, "{s}");

@@ -11,8 +11,12 @@
 //! rim height (the detector's error, not the rim-height guess); canopy
 //! radius errors are relative, over canopies not clipped by the border.
 
+pub mod free_directions;
+
 use serde::Serialize;
 use serra_motion::RobotModel;
+
+use free_directions::FreeScore;
 
 use crate::detect::FrameDetections;
 use crate::ground_truth::GroundTruth;
@@ -56,6 +60,9 @@ pub struct FrameEval {
     pub missed_ids: Vec<String>,
     /// Each true positive: how its centre was placed and how far off.
     pub matches: Vec<Match>,
+    /// The free directions of unclipped true positives against the truth's
+    /// rim cover (see [`free_directions`]).
+    pub free_directions: FreeScore,
     /// The true pot centres (u, v px) of the missed plants.
     pub missed_px: Vec<[f64; 2]>,
     /// The true pot centres (u, v px) of the empty pots in view.
@@ -91,6 +98,11 @@ pub struct Match {
     pub flower_err: Option<i64>,
     /// The true flower count.
     pub true_flowers: u32,
+    /// Its free directions against the truth's rim cover (unclipped
+    /// detections of truths with a recorded cover).
+    pub free_directions: Option<FreeScore>,
+    /// The truth's rim cover (%) at each reported free direction.
+    pub free_direction_cover_pct: Vec<Option<u8>>,
 }
 
 /// Compare one frame's detections with its ground truth.
@@ -153,6 +165,14 @@ pub fn evaluate_frame(d: &FrameDetections, gt: &GroundTruth, robot: &RobotModel)
         let canopy_rel = (!p.clipped && t.canopy_radius_px > 0.0)
             .then(|| (p.canopy_radius_px - t.canopy_radius_px) / t.canopy_radius_px);
         let flower_err = (!p.clipped).then(|| i64::from(p.flowers) - i64::from(t.flowers));
+        // The truth's runs from the detector's default smallest gap.
+        let min_gap = crate::detect::DetectParams::default().min_free_gap_deg;
+        let free = (!p.clipped)
+            .then(|| free_directions::score_plant(t, &p.free_directions_deg, min_gap))
+            .flatten();
+        if let Some(f) = free {
+            e.free_directions += f;
+        }
         e.matches.push(Match {
             id: t.id.clone(),
             rim_fitted: p.pot_radius_px.is_some(),
@@ -167,6 +187,11 @@ pub fn evaluate_frame(d: &FrameDetections, gt: &GroundTruth, robot: &RobotModel)
             true_canopy_radius_px: t.canopy_radius_px,
             flower_err,
             true_flowers: t.flowers,
+            free_directions: free,
+            free_direction_cover_pct: free_directions::cover_at(
+                &t.rim_cover_pct,
+                &p.free_directions_deg,
+            ),
         });
         e.canopy_radius_rel_err.extend(canopy_rel.map(f64::abs));
         e.flower_count_err.extend(flower_err);
@@ -297,6 +322,14 @@ pub struct Summary {
     pub flower_count_abs_err: Stats,
     /// Share of unclipped plants whose flowers were counted exactly.
     pub flower_count_exact: f64,
+    /// Free directions reported on unclipped plants, and how many of them
+    /// point where the true rim is covered (see [`free_directions`]).
+    pub free_directions: FreeScore,
+    /// The share of reported free directions in free sectors of the true
+    /// rim.
+    pub free_direction_precision: f64,
+    /// The share of the truth's free runs holding a reported direction.
+    pub free_run_recall: f64,
     /// Laser spot error (px).
     pub laser_err_px: Stats,
     /// Laser spot error (mm).
@@ -335,6 +368,10 @@ fn summarise_refs(frames: &[&FrameEval]) -> Summary {
         .iter()
         .flat_map(|e| e.flower_count_err.iter().map(|d| d.unsigned_abs() as f64))
         .collect();
+    let mut free = FreeScore::default();
+    for e in frames {
+        free += e.free_directions;
+    }
     let radius: Vec<f64> = cat(|e| &e.canopy_radius_rel_err)
         .iter()
         .map(|v| v * 100.0)
@@ -369,6 +406,9 @@ fn summarise_refs(frames: &[&FrameEval]) -> Summary {
                 .filter_map(|e| e.laser_err_mm)
                 .collect::<Vec<_>>(),
         ),
+        free_directions: free,
+        free_direction_precision: ratio(free.reported - free.blocked, free.reported),
+        free_run_recall: ratio(free.runs_found, free.true_runs),
         laser_missed: frames.iter().filter(|e| e.laser_missed).count(),
         laser_false: frames.iter().filter(|e| e.laser_false).count(),
         empty_found: sum(|e| e.empty_found),

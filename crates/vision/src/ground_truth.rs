@@ -180,6 +180,14 @@ pub struct PlantTruth {
     pub rim_in_view: f64,
     /// Fraction of the rim circle hidden by leaves of any plant (0..1).
     pub rim_occluded: f64,
+    /// Per 5 deg image sector about `pot_centre_px` (sector k covers image
+    /// azimuths 5k..5k+5 deg, `atan2(dv, du)`), the percentage of the
+    /// annulus 0.9-1.3 `pot_radius_px` covered by leaves, flowers, stalks
+    /// or labels of any plant (what a nozzle lowered there would meet);
+    /// `null` where part of the sector's annulus is off the image. Empty in
+    /// ground truth written before it existed.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub rim_cover_pct: Vec<Option<u8>>,
     /// Canopy radius from the stem point (mm, horizontal), 0 for empty pots.
     pub canopy_radius_mm: f64,
     /// Canopy top above the rim (mm), 0 for empty pots.

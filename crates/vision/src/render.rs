@@ -326,6 +326,8 @@ fn plant_truth(scene: &Scene, view: &CameraView, labels: &[u32]) -> Vec<PlantTru
                 }
             }
         }
+        let pot_radius_px = rsum / n_rim as f64;
+        let rim_cover_pct = rim_cover(labels, (w, h), centre, pot_radius_px);
         let plant = pot.plant.as_ref();
         let (outline, c_centre, c_radius) = match plant {
             Some(_) => canopy_outline(scene, view, i),
@@ -337,11 +339,12 @@ fn plant_truth(scene: &Scene, view: &CameraView, labels: &[u32]) -> Vec<PlantTru
             position: serra_motion::kinematics::Position::from_vector(pot.rim_centre),
             pot_centre_px: centre,
             pot_radius_mm: pot.rim_r,
-            pot_radius_px: rsum / n_rim as f64,
+            pot_radius_px,
             pot_height_mm: pot.height,
             pot_colour: pot.colour,
             in_view: model.in_image(centre),
             rim_in_view: n_in as f64 / n_rim as f64,
+            rim_cover_pct,
             rim_occluded: if n_in > 0 {
                 n_occ as f64 / n_in as f64
             } else {
@@ -358,6 +361,48 @@ fn plant_truth(scene: &Scene, view: &CameraView, labels: &[u32]) -> Vec<PlantTru
         });
     }
     out
+}
+
+/// Sectors of [`PlantTruth::rim_cover_pct`].
+const RIM_COVER_SECTORS: usize = 72;
+
+/// [`PlantTruth::rim_cover_pct`]: per 5 deg sector about the projected pot
+/// centre `c`, the covered share of 3 azimuths x 5 radii (0.9-1.3 `r`) of
+/// the label image; `None` where a sample is off the image, and no sectors
+/// at all when every one is.
+fn rim_cover(labels: &[u32], (w, h): (usize, usize), c: [f64; 2], r: f64) -> Vec<Option<u8>> {
+    if !(c[0].is_finite() && c[1].is_finite() && r > 0.0) {
+        return Vec::new();
+    }
+    let step = 360.0 / RIM_COVER_SECTORS as f64;
+    let cover: Vec<Option<u8>> = (0..RIM_COVER_SECTORS)
+        .map(|k| {
+            let (mut n, mut covered) = (0u32, 0u32);
+            for a in [0.2, 0.5, 0.8] {
+                let (s, co) = ((k as f64 + a) * step).to_radians().sin_cos();
+                for f in [0.9, 1.0, 1.1, 1.2, 1.3] {
+                    let (u, v) = (c[0] + f * r * co, c[1] + f * r * s);
+                    if !(u >= 0.0 && v >= 0.0 && u < w as f64 && v < h as f64) {
+                        return None;
+                    }
+                    n += 1;
+                    let l = labels[v as usize * w + u as usize];
+                    if matches!(
+                        Label::of(l),
+                        Label::Leaf | Label::Flower | Label::Stalk | Label::Tag
+                    ) {
+                        covered += 1;
+                    }
+                }
+            }
+            Some((100.0 * f64::from(covered) / f64::from(n)).round() as u8)
+        })
+        .collect();
+    // A rim wholly off the image: nothing to record.
+    if cover.iter().all(Option::is_none) {
+        return Vec::new();
+    }
+    cover
 }
 
 /// The canopy outline in the image: for 72 directions about the projected

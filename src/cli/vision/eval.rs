@@ -161,6 +161,12 @@ pub fn run(a: EvalArgs) -> anyhow::Result<ExitCode> {
             fmt_stats(&s.flower_count_abs_err, "flowers"),
             100.0 * s.flower_count_exact
         );
+        println!(
+            "free directions   {} reported, {:.1} % in free sectors of the true rim; {:.1} % of its free runs found",
+            s.free_directions.reported,
+            100.0 * s.free_direction_precision,
+            100.0 * s.free_run_recall
+        );
         println!("laser spot        {}", fmt_stats(&s.laser_err_px, "px"));
         println!("laser spot        {}", fmt_stats(&s.laser_err_mm, "mm"));
         println!(
