@@ -83,6 +83,12 @@ pub struct Match {
     pub rim_fitted: bool,
     /// The share of the true rim hidden by leaves (0..1).
     pub rim_occluded: f64,
+    /// The detected rim radius (px), when fitted.
+    pub pot_radius_px: Option<f64>,
+    /// The true rim radius (px).
+    pub true_pot_radius_px: f64,
+    /// The detection's confidence.
+    pub confidence: f64,
     /// The detected pot centre less the true one (u, v px).
     pub offset_px: [f64; 2],
     /// The true pot centre (u, v px).
@@ -177,6 +183,9 @@ pub fn evaluate_frame(d: &FrameDetections, gt: &GroundTruth, robot: &RobotModel)
             id: t.id.clone(),
             rim_fitted: p.pot_radius_px.is_some(),
             rim_occluded: t.rim_occluded,
+            pot_radius_px: p.pot_radius_px,
+            true_pot_radius_px: t.pot_radius_px,
+            confidence: p.confidence,
             offset_px: [
                 p.center_px[0] - t.pot_centre_px[0],
                 p.center_px[1] - t.pot_centre_px[1],
