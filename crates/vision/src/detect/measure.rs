@@ -781,35 +781,60 @@ pub fn free_directions(
     if free.iter().all(|f| *f) {
         return (0..4).map(|k| f64::from(k) * 90.0).collect();
     }
-    // Start at a blocked sector so runs do not wrap.
-    let start = free.iter().position(|f| !*f).unwrap_or(0);
-    let mut out = Vec::new();
+    let mut out: Vec<f64> = circular_runs(&free, min_run)
+        .into_iter()
+        .map(|(first, last)| {
+            let run = (last + SECTORS - first) % SECTORS + 1;
+            let mid = last as f64 + 0.5 - run as f64 / 2.0;
+            (mid * step).rem_euclid(360.0)
+        })
+        .collect();
+    out.sort_by(f64::total_cmp);
+    out
+}
+
+/// The runs of `true` in a circular sequence of sectors, as (first, last)
+/// indices (inclusive; `first > last` where a run wraps through 0), each at
+/// least `min_run` long; the whole circle when every sector is `true`.
+pub fn circular_runs(free: &[bool], min_run: usize) -> Vec<(usize, usize)> {
+    let n = free.len();
+    // Start at a blocked sector so that no run is cut in two.
+    let Some(start) = free.iter().position(|f| !*f) else {
+        return if n > 0 { vec![(0, n - 1)] } else { Vec::new() };
+    };
+    let mut runs = Vec::new();
     let mut run = 0usize;
-    for k in 1..=SECTORS {
-        let s = (start + k) % SECTORS;
+    for k in 1..=n {
+        let s = (start + k) % n;
         if free[s] {
             run += 1;
-        }
-        if !free[s] || k == SECTORS {
-            if run >= min_run {
-                let last = if free[s] {
-                    s
-                } else {
-                    (s + SECTORS - 1) % SECTORS
-                };
-                let mid = last as f64 + 0.5 - run as f64 / 2.0;
-                out.push((mid * step).rem_euclid(360.0));
+        } else {
+            if run >= min_run.max(1) {
+                let last = (s + n - 1) % n;
+                runs.push(((last + n + 1 - run) % n, last));
             }
             run = 0;
         }
     }
-    out.sort_by(f64::total_cmp);
-    out
+    runs
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn circular_runs_wrap_through_zero_and_keep_only_long_ones() {
+        let mut free = vec![false; 12];
+        for s in [10, 11, 0, 1, 5, 6] {
+            free[s] = true;
+        }
+        assert_eq!(circular_runs(&free, 3), vec![(10, 1)]);
+        assert_eq!(circular_runs(&free, 2), vec![(5, 6), (10, 1)]);
+        assert_eq!(circular_runs(&[true; 5], 3), vec![(0, 4)]);
+        assert!(circular_runs(&[false; 5], 1).is_empty());
+        assert!(circular_runs(&[], 1).is_empty());
+    }
 
     /// Labels and canopy of a disc (label 2) centred at `c` with radius
     /// `rad` on a `w` x `h` grid, with a second disc (label 3) where given;

@@ -62,24 +62,7 @@ pub fn free_runs(cover: &[Option<u8>], min_gap_deg: f64) -> Vec<(usize, usize)> 
     }
     let free = free_sectors(cover);
     let min_run = (min_gap_deg / (360.0 / n as f64)).ceil().max(1.0) as usize;
-    let Some(start) = free.iter().position(|f| !*f) else {
-        return vec![(0, n - 1)];
-    };
-    let mut runs = Vec::new();
-    let mut run = 0usize;
-    for k in 1..=n {
-        let s = (start + k) % n;
-        if free[s] {
-            run += 1;
-        } else {
-            if run >= min_run {
-                let last = (s + n - 1) % n;
-                runs.push(((last + n + 1 - run) % n, last));
-            }
-            run = 0;
-        }
-    }
-    runs
+    crate::detect::measure::circular_runs(&free, min_run)
 }
 
 /// Whether sector `s` lies in the run `(first, last)`.
