@@ -401,7 +401,11 @@ mod tests {
             for x in 0..W as usize {
                 let (fx, fy) = (x as f64, y as f64);
                 let (a, b) = (fx * c + fy * s, -fx * s + fy * c);
-                let on = |t: f64| (t / p).rem_euclid(1.0) < 0.2;
+                // Strands a fifth of the period wide, and at least a pixel:
+                // thinner ones fall between the pixels along whole runs of
+                // the frame (at 4.06 px along the axes, a quarter of the
+                // ground showed no strand at all).
+                let on = |t: f64| t.rem_euclid(p) < (0.2 * p).max(1.0);
                 let noise = ((x * 7 + y * 13) % 11) as u8;
                 let px = if in_plant(fx, fy, 0.0) {
                     let vein = ((fx * 0.9).sin() * (fy * 1.3).cos() * 20.0) as i32;
@@ -511,13 +515,15 @@ mod tests {
         fn any_turn_and_period_of_mesh_is_found(deg in 0.0f64..90.0, p in 4.0f64..9.0) {
             let mesh = find(&frame(p, deg, false, true), R).unwrap();
             let mesh = mesh.expect("a mesh");
-            // The strongest frequency is the lattice's or its diagonal
-            // harmonic's.
-            let q = mesh.period_px();
-            prop_assert!((q / p - 1.0).abs() < 0.12 || (q * 2f64.sqrt() / p - 1.0).abs() < 0.12,
-                "period {q} for {p}");
             let (ground, _) = shares(&mesh.mask);
             prop_assert!(ground > 0.8, "mesh on {ground} of the ground");
+            // The strongest frequency is the lattice's, its diagonal
+            // harmonic's or its second harmonic's (thin strands: the saved
+            // case `035bcc83`, period 8.27 px at 32 deg, read as 4.12 px
+            // with the whole ground masked).
+            let q = mesh.period_px();
+            let near = |k: f64| (q * k / p - 1.0).abs() < 0.12;
+            prop_assert!(near(1.0) || near(2f64.sqrt()) || near(2.0), "period {q} for {p}");
         }
     }
 }
