@@ -2,26 +2,25 @@
 //!
 //! The radius is the mean over [`SECTORS`] directions of the farthest
 //! canopy pixel, as the ground truth defines it (the farthest leaf point per
-//! direction). Two things make the visible extent differ from the plant's:
-//!
-//! - **Cut sectors.** Where a neighbour's canopy lies over this one's edge,
-//!   the region stops at the neighbour, and the leaves go on beneath it. A
-//!   sector whose farthest pixels border a neighbour's canopy is raised to
-//!   the median of the uncut sectors, when at least [`MIN_FREE_SHARE`] of
-//!   the sectors are uncut (the leaves of one plant are alike in length).
-//! - **Green rims.** A green plastic pot's rim is as green as the leaves,
-//!   and where the leaves touch it the rim joins the canopy: a plant smaller
-//!   than its pot came out as large as the rim. A rim is taken for a green
-//!   one when a thin canopy ring (canopy that an opening of radius
-//!   [`THIN_RADIUS_PX`] removes) lies on it along at least
-//!   [`GREEN_RIM_SHARE`] of its circle; the rim's band is then left out of
-//!   the extent. Leaves overhanging the rim still count beyond the band.
+//! direction). A green plastic pot's rim is as green as the leaves, and
+//! where the leaves touch it the rim joins the canopy: a plant smaller than
+//! its pot came out as large as the rim. A rim is taken for a green one
+//! when a thin canopy ring (canopy that an opening of radius
+//! [`THIN_RADIUS_PX`] removes) lies on it along at least
+//! [`GREEN_RIM_SHARE`] of its circle; the rim's band is then left out of the
+//! extent. Leaves overhanging the rim still count beyond the band.
 //!
 //! Measured when introduced (canopy-radius error, median): fixtures 4.28
-//! -> 3.92 % (`serra vision eval`); the per-plant errors pooled over ten
-//! 800 x 600 renders, 6.48 -> 5.52 % (standard) and 4.49 -> 4.40 %
-//! (held-out), and over six 1280 x 960 renders, 7.07 -> 6.20 % and 3.23 ->
-//! 3.07 %. Green pots alone (standard renders): signed median +6.5 -> +3.5 %.
+//! -> 3.88 % (`serra vision eval`); the per-plant errors pooled over ten
+//! 800 x 600 renders, 6.48 -> 5.77 % (standard) and 4.49 % unchanged
+//! (held-out, which has no green pots); over six 1280 x 960 renders 7.07
+//! -> 6.42 % and 3.23 % unchanged.
+//!
+//! Sectors cut by a neighbour's canopy (where the leaves go on beneath it)
+//! were raised to the median of the uncut ones for a while: the radius came
+//! closer to the truth's (standard 5.77 -> 5.52 %), but the planner, which
+//! keeps its nozzle out of every neighbour's canopy, then found no clear
+//! entry for one plant in 5 of 16 spray demos (none in 16 without it).
 
 use super::measure::SECTORS;
 use super::pot;
@@ -36,78 +35,8 @@ pub const GREEN_RIM_SHARE: f64 = 0.15;
 /// The half-width of a green rim's band left out of the extent: this share
 /// of the rim radius plus one pixel.
 pub const RIM_BAND: f64 = 0.1;
-/// The least share of uncut sectors from which cut sectors are raised.
-pub const MIN_FREE_SHARE: f64 = 0.15;
 /// Rays sampled on a rim's circle by [`is_green_rim`].
 const RIM_RAYS: usize = 64;
-
-/// The farthest canopy pixel per sector, and per sector the farthest one
-/// that borders a neighbour's canopy.
-#[derive(Debug, Clone)]
-pub struct SectorExtent {
-    ext: [f64; SECTORS],
-    cut: [f64; SECTORS],
-}
-
-impl Default for SectorExtent {
-    fn default() -> Self {
-        Self {
-            ext: [0.0; SECTORS],
-            cut: [0.0; SECTORS],
-        }
-    }
-}
-
-impl SectorExtent {
-    /// The farthest extent so far of sector `sct`.
-    #[inline]
-    pub fn get(&self, sct: usize) -> f64 {
-        self.ext[sct]
-    }
-
-    /// A canopy pixel at distance `d` in sector `sct`; `borders_neighbour`
-    /// tells whether it touches another plant's canopy, asked only where
-    /// that could make the sector cut (within half a pixel of its farthest
-    /// extent so far, and farther than its cut so far). Pixels nearer than
-    /// the sector's extent less half a pixel may be left out by the caller:
-    /// they change neither the extent nor whether the sector is cut.
-    #[inline]
-    pub fn add(&mut self, sct: usize, d: f64, borders_neighbour: impl FnOnce() -> bool) {
-        if d + 0.5 >= self.ext[sct] && d > self.cut[sct] && borders_neighbour() {
-            self.cut[sct] = d;
-        }
-        if d > self.ext[sct] {
-            self.ext[sct] = d;
-        }
-    }
-
-    /// Whether sector `sct` ends against a neighbour's canopy: its farthest
-    /// pixel, within half a pixel, borders one.
-    pub fn is_cut(&self, sct: usize) -> bool {
-        self.cut[sct] > 0.0 && self.cut[sct] + 0.5 >= self.ext[sct]
-    }
-
-    /// The canopy radius: cut sectors raised to the median of the uncut
-    /// ones (see the module's doc), then [`mean_extent`]. `None` when no
-    /// sector holds a pixel.
-    pub fn radius(&self) -> Option<f64> {
-        let mut ext = self.ext;
-        let mut free: Vec<f64> = (0..SECTORS)
-            .filter(|&b| !self.is_cut(b) && ext[b] > 0.0)
-            .map(|b| ext[b])
-            .collect();
-        if free.len() as f64 >= MIN_FREE_SHARE * SECTORS as f64 {
-            free.sort_by(f64::total_cmp);
-            let med = free[free.len() / 2];
-            for (b, e) in ext.iter_mut().enumerate() {
-                if self.is_cut(b) && *e < med {
-                    *e = med;
-                }
-            }
-        }
-        mean_extent(&ext)
-    }
-}
 
 /// Mean of the sector extents, empty sectors filled from their neighbours
 /// (a star-shaped outline's gaps); `None` when every sector is empty.
@@ -176,71 +105,6 @@ pub fn is_green_rim(canopy: &[u8], thick: &[u8], (w, h): (usize, usize), rim: Ri
 #[cfg(test)]
 mod tests {
     use super::*;
-    use proptest::prelude::*;
-
-    proptest! {
-        /// Raising cut sectors never lowers the radius and never lifts it
-        /// past the farthest sector; with no sector cut it is the plain mean.
-        #[test]
-        fn raised_radius_lies_between_the_seen_mean_and_the_farthest_sector(
-            sectors in proptest::collection::vec((1.0f64..80.0, any::<bool>()), SECTORS),
-        ) {
-            let mut e = SectorExtent::default();
-            let mut plain = SectorExtent::default();
-            for (b, &(d, cut)) in sectors.iter().enumerate() {
-                e.add(b, d, || cut);
-                plain.add(b, d, || false);
-            }
-            let seen = mean_extent(&e.ext).unwrap();
-            let far = e.ext.iter().cloned().fold(0.0, f64::max);
-            let r = e.radius().unwrap();
-            prop_assert!(r >= seen - 1e-9 && r <= far + 1e-9, "{r} not in [{seen}, {far}]");
-            prop_assert!((plain.radius().unwrap() - seen).abs() < 1e-9);
-        }
-    }
-
-    /// A round canopy of radius `r` about the origin, `cut` sectors
-    /// (from sector 0) stopped at `stop` against a neighbour.
-    fn extent(r: f64, cut: usize, stop: f64) -> SectorExtent {
-        let mut e = SectorExtent::default();
-        for b in 0..SECTORS {
-            if b < cut {
-                e.add(b, stop, || true);
-            } else {
-                e.add(b, r, || false);
-            }
-        }
-        e
-    }
-
-    #[test]
-    fn cut_sectors_take_the_median_of_the_free_ones() {
-        let e = extent(30.0, 24, 18.0);
-        assert!(e.is_cut(0) && !e.is_cut(30));
-        assert!((e.radius().unwrap() - 30.0).abs() < 1e-9);
-        // Without the rule the radius would be the plain mean.
-        let plain = (24.0 * 18.0 + 48.0 * 30.0) / 72.0;
-        assert!((mean_extent(&e.ext).unwrap() - plain).abs() < 1e-9);
-    }
-
-    #[test]
-    fn a_sector_is_cut_only_where_it_ends_at_the_neighbour() {
-        let mut e = SectorExtent::default();
-        // Borders a neighbour well inside, then reaches on to 30.
-        e.add(3, 12.0, || true);
-        e.add(3, 30.0, || false);
-        assert!(!e.is_cut(3));
-        e.add(4, 29.7, || true);
-        e.add(4, 30.0, || false);
-        assert!(e.is_cut(4));
-    }
-
-    #[test]
-    fn too_few_free_sectors_leave_the_extent_as_seen() {
-        let e = extent(30.0, 66, 18.0);
-        let seen = (66.0 * 18.0 + 6.0 * 30.0) / 72.0;
-        assert!((e.radius().unwrap() - seen).abs() < 1e-9);
-    }
 
     #[test]
     fn mean_extent_fills_empty_sectors_and_needs_one() {

@@ -275,7 +275,7 @@ pub fn measure_all(
                 radius: pr / s,
             })
             .filter(|&c| extent::is_green_rim(canopy, thick, (w, h), c));
-        let mut ext = extent::SectorExtent::default();
+        let mut ext = [0.0f64; SECTORS];
         for y in a.y0.max(0) as usize..=a.y1 as usize {
             for x in a.x0.max(0) as usize..=a.x1 as usize {
                 let i = y * w + x;
@@ -285,30 +285,21 @@ pub fn measure_all(
                 let (dx, dy) = (x as f64 - ax, y as f64 - ay);
                 let sct = sector_at(dx, dy);
                 // Surely no farther than the sector's farthest point so
-                // far less half a pixel: no hypot (most pixels are not the
-                // farthest), and nothing `SectorExtent::add` would keep.
-                let e = ext.get(sct);
+                // far: no hypot (most pixels are not the farthest).
+                let e = ext[sct];
                 if e > 0.5 && pot::surely_outside(dx * dx + dy * dy, e - 0.5, f64::INFINITY) {
                     continue;
                 }
                 if green_rim.is_some_and(|c| c.band_holds(x as f64, y as f64)) {
                     continue;
                 }
-                let borders = || {
-                    x > 0
-                        && y > 0
-                        && x + 1 < w
-                        && y + 1 < h
-                        && [i - 1, i + 1, i - w, i + w]
-                            .iter()
-                            .any(|&q| labels[q] >= 2 && labels[q] != label && canopy[q] != 0)
-                };
-                ext.add(sct, pot::dist(dx, dy) + 0.5, borders);
+                let d = pot::dist(dx, dy) + 0.5;
+                if d > e {
+                    ext[sct] = d;
+                }
             }
         }
-        let canopy_r = ext
-            .radius()
-            .unwrap_or((a.area / std::f64::consts::PI).sqrt());
+        let canopy_r = extent::mean_extent(&ext).unwrap_or((a.area / std::f64::consts::PI).sqrt());
         let outline = outline_of(labels, canopy, label, a, w)?
             .into_iter()
             .map(|(x, y)| to_full(x, y))
