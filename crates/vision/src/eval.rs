@@ -144,6 +144,8 @@ pub fn evaluate_frame(d: &FrameDetections, gt: &GroundTruth, robot: &RobotModel)
         }
     }
     pairs.sort_by(|a, b| a.0.total_cmp(&b.0));
+    // The truth's free runs from the detector's default smallest gap.
+    let min_gap = crate::detect::DetectParams::default().min_free_gap_deg;
     let mut det_used = vec![false; d.plants.len()];
     let mut gt_used = vec![false; gt.plants.len()];
     for (dist, i, j) in pairs {
@@ -171,8 +173,6 @@ pub fn evaluate_frame(d: &FrameDetections, gt: &GroundTruth, robot: &RobotModel)
         let canopy_rel = (!p.clipped && t.canopy_radius_px > 0.0)
             .then(|| (p.canopy_radius_px - t.canopy_radius_px) / t.canopy_radius_px);
         let flower_err = (!p.clipped).then(|| i64::from(p.flowers) - i64::from(t.flowers));
-        // The truth's runs from the detector's default smallest gap.
-        let min_gap = crate::detect::DetectParams::default().min_free_gap_deg;
         let free = (!p.clipped)
             .then(|| free_directions::score_plant(t, &p.free_directions_deg, min_gap))
             .flatten();

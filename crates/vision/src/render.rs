@@ -317,10 +317,7 @@ fn plant_truth(scene: &Scene, view: &CameraView, labels: &[u32]) -> Vec<PlantTru
                 if model.in_image(px) {
                     n_in += 1;
                     let l = labels[(px[1] as usize).min(h - 1) * w + (px[0] as usize).min(w - 1)];
-                    if matches!(
-                        Label::of(l),
-                        Label::Leaf | Label::Flower | Label::Stalk | Label::Tag
-                    ) {
+                    if Label::of(l).covers_rim() {
                         n_occ += 1;
                     }
                 }
@@ -387,10 +384,7 @@ fn rim_cover(labels: &[u32], (w, h): (usize, usize), c: [f64; 2], r: f64) -> Vec
                     }
                     n += 1;
                     let l = labels[v as usize * w + u as usize];
-                    if matches!(
-                        Label::of(l),
-                        Label::Leaf | Label::Flower | Label::Stalk | Label::Tag
-                    ) {
+                    if Label::of(l).covers_rim() {
                         covered += 1;
                     }
                 }
@@ -550,13 +544,10 @@ mod tests {
                         continue;
                     }
                     let l = label_at(px);
-                    match Label::of(l) {
-                        Label::Leaf | Label::Flower | Label::Stalk | Label::Tag => {}
-                        _ => {
-                            seen += 1;
-                            if Label::of(l) == Label::Rim && Label::owner(l) == Some(i) {
-                                rim += 1;
-                            }
+                    if !Label::of(l).covers_rim() {
+                        seen += 1;
+                        if Label::of(l) == Label::Rim && Label::owner(l) == Some(i) {
+                            rim += 1;
                         }
                     }
                 }

@@ -104,7 +104,11 @@ pub fn is_green_rim(canopy: &[u8], thick: &[u8], (w, h): (usize, usize), rim: Ri
 
 #[cfg(test)]
 mod tests {
+    use super::super::masks;
     use super::*;
+    use opencv::core::Mat;
+    use opencv::imgproc;
+    use opencv::prelude::*;
 
     #[test]
     fn mean_extent_fills_empty_sectors_and_needs_one() {
@@ -133,35 +137,18 @@ mod tests {
         m
     }
 
-    /// An opening by a disc of radius 2 (as `THIN_RADIUS_PX`), by hand.
-    fn open2(m: &[u8], w: usize, h: usize) -> Vec<u8> {
-        let disc: Vec<(i64, i64)> = (-2i64..=2)
-            .flat_map(|dy| (-2i64..=2).map(move |dx| (dx, dy)))
-            .filter(|(dx, dy)| dx * dx + dy * dy <= 4)
-            .collect();
-        let at = |m: &[u8], x: i64, y: i64| {
-            x >= 0
-                && y >= 0
-                && (x as usize) < w
-                && (y as usize) < h
-                && m[y as usize * w + x as usize] != 0
-        };
-        let pass = |src: &[u8], erode: bool| {
-            let mut out = vec![0u8; w * h];
-            for y in 0..h as i64 {
-                for x in 0..w as i64 {
-                    let hit = |&(dx, dy): &(i64, i64)| at(src, x + dx, y + dy);
-                    let v = if erode {
-                        disc.iter().all(hit)
-                    } else {
-                        disc.iter().any(hit)
-                    };
-                    out[y as usize * w + x as usize] = if v { 255 } else { 0 };
-                }
-            }
-            out
-        };
-        pass(&pass(m, true), false)
+    /// The mask opened as `measure_all` opens the canopy
+    /// ([`masks::morph`] with [`THIN_RADIUS_PX`]).
+    fn opened(m: &[u8], w: usize, h: usize) -> Vec<u8> {
+        let mat = Mat::from_slice(m)
+            .unwrap()
+            .reshape(1, h as i32)
+            .unwrap()
+            .try_clone()
+            .unwrap();
+        let out = masks::morph(&mat, imgproc::MORPH_OPEN, THIN_RADIUS_PX).unwrap();
+        assert_eq!(out.cols() as usize, w);
+        out.data_bytes().unwrap().to_vec()
     }
 
     #[test]
@@ -173,10 +160,10 @@ mod tests {
         };
         // A green pot: a 2 px ring, with a leaf lying on it.
         let green = ring_mask(w, h, 16.0, 2.0, (52.0, 40.0, 6.0));
-        assert!(is_green_rim(&green, &open2(&green, w, h), (w, h), rim));
+        assert!(is_green_rim(&green, &opened(&green, w, h), (w, h), rim));
         // A terracotta pot: the same leaf over the rim, no ring.
         let plain = ring_mask(w, h, 16.0, 0.0, (52.0, 40.0, 6.0));
-        assert!(!is_green_rim(&plain, &open2(&plain, w, h), (w, h), rim));
+        assert!(!is_green_rim(&plain, &opened(&plain, w, h), (w, h), rim));
         assert!(rim.band_holds(56.0, 40.0) && !rim.band_holds(60.0, 40.0));
     }
 }

@@ -40,12 +40,10 @@ impl std::ops::AddAssign for FreeScore {
     }
 }
 
-/// Whether each sector of a rim cover is free.
-fn free_sectors(cover: &[Option<u8>]) -> Vec<bool> {
-    cover
-        .iter()
-        .map(|c| c.is_some_and(|c| c < FREE_COVER_PCT))
-        .collect()
+/// Whether a sector of this cover is free: in view and under
+/// [`FREE_COVER_PCT`] covered.
+fn is_free(cover: Option<u8>) -> bool {
+    cover.is_some_and(|c| c < FREE_COVER_PCT)
 }
 
 /// The sector of image azimuth `deg` among `n`.
@@ -60,7 +58,7 @@ pub fn free_runs(cover: &[Option<u8>], min_gap_deg: f64) -> Vec<(usize, usize)> 
     if n == 0 {
         return Vec::new();
     }
-    let free = free_sectors(cover);
+    let free: Vec<bool> = cover.iter().map(|c| is_free(*c)).collect();
     let min_run = (min_gap_deg / (360.0 / n as f64)).ceil().max(1.0) as usize;
     crate::detect::measure::circular_runs(&free, min_run)
 }
@@ -83,11 +81,13 @@ pub fn score(cover: &[Option<u8>], found: &[f64], min_gap_deg: f64) -> Option<Fr
         return None;
     }
     let n = cover.len();
-    let free = free_sectors(cover);
     let runs = free_runs(cover, min_gap_deg);
     Some(FreeScore {
         reported: found.len(),
-        blocked: found.iter().filter(|d| !free[sector(**d, n)]).count(),
+        blocked: cover_at(cover, found)
+            .iter()
+            .filter(|c| !is_free(**c))
+            .count(),
         true_runs: runs.len(),
         runs_found: runs
             .iter()

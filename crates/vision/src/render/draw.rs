@@ -60,6 +60,16 @@ impl Label {
         }
     }
 
+    /// Whether this is something of a plant that stands over a rim and
+    /// hides it (and that a nozzle lowered there would meet): leaves,
+    /// petals, flower stalks and plant labels.
+    pub fn covers_rim(self) -> bool {
+        matches!(
+            self,
+            Label::Leaf | Label::Flower | Label::Stalk | Label::Tag
+        )
+    }
+
     /// The pot index of a packed value, if any.
     pub fn owner(packed: u32) -> Option<usize> {
         let o = packed & 0x00FF_FFFF;
