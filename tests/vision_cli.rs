@@ -249,11 +249,14 @@ fn eval_refuses_a_missing_folder_and_scores_the_committed_fixtures() {
     // docs/vision.md); the laser spot meets its target.
     assert!(s["laser_err_px"]["median"].as_f64().unwrap() <= 0.5, "{s}");
     assert!(s["recall"].as_f64().unwrap() >= 0.935, "{s}");
-    // Flowers counted within one of the truth on the median (1 measured).
+    // Flowers counted within one of the truth on the median (1 measured),
+    // exactly on 47.1 % of the plants (40.4 % before one flower's blob was
+    // capped, see `measure::FLOWER_RADIUS_MAX`).
     assert!(
         s["flower_count_abs_err"]["median"].as_f64().unwrap() <= 2.0,
         "{s}"
     );
+    assert!(s["flower_count_exact"].as_f64().unwrap() >= 0.44, "{s}");
     // Free directions scored against the truth's rim cover (68.7 % of 284
     // in free sectors, 72.9 % of the free runs found, measured).
     let free = &s["free_directions"];

@@ -675,9 +675,23 @@ fn count_flowers(
     })
 }
 
+/// The largest blob (as a radius, in pot radii) that one flower makes in
+/// the flower mask. A plant's flowers that touch make one blob, and when
+/// most of them touch the median blob is itself several flowers: the
+/// count ran low, by 1.6-2.6 flowers on plants with six or more. The
+/// typical flower is therefore the smaller of the plant's median blob and a
+/// disc of this radius. Measured (mean absolute count error, share exact;
+/// `serra vision eval` matches pooled): fixtures 1.21 -> 1.10, 0.40 ->
+/// 0.47; five standard renders 1.54 -> 1.36, 0.36 -> 0.39; five held-out
+/// renders 1.70 -> 1.50, 0.34 -> 0.38; at 1280 x 960, three of each, 1.47
+/// -> 1.26 and 1.45 -> 1.33. 0.20-0.22 did about as well, below 0.18 the
+/// count ran high (0.16: fixtures 1.83, +0.9 signed).
+const FLOWER_RADIUS_MAX: f64 = 0.21;
+
 /// The flowers whose blob's centre is owned (`owns(x, y)`, working px)
 /// within the box `(x0, y0, x1, y1)` (clamped to the frame); a blob much
-/// larger than the median counts as several. `r` is the pot radius.
+/// larger than the typical flower (see [`FLOWER_RADIUS_MAX`]) counts as
+/// several. `r` is the pot radius.
 pub(crate) fn count_flowers_in(
     m: &Masks,
     (x0, y0, x1, y1): (i32, i32, i32, i32),
@@ -719,7 +733,8 @@ pub(crate) fn count_flowers_in(
     }
     let mut s = areas.clone();
     s.sort_by(f64::total_cmp);
-    let typical = s[s.len() / 2].max(min_area * 2.0);
+    let one_flower = std::f64::consts::PI * (FLOWER_RADIUS_MAX * r).powi(2);
+    let typical = s[s.len() / 2].min(one_flower).max(min_area * 2.0);
     Ok(areas
         .iter()
         .map(|a| (a / typical).round().max(1.0) as u32)
@@ -813,6 +828,53 @@ pub fn circular_runs(free: &[bool], min_run: usize) -> Vec<(usize, usize)> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use opencv::core::{Scalar, CV_8U};
+
+    /// Masks of `w` x `h` with these flower rectangles (x, y, side).
+    fn flower_masks(w: i32, h: i32, squares: &[(i32, i32, i32)]) -> Masks {
+        let zero = || Mat::new_rows_cols_with_default(h, w, CV_8U, Scalar::all(0.0)).unwrap();
+        let mut flower = zero();
+        for &(x, y, side) in squares {
+            imgproc::rectangle(
+                &mut flower,
+                Rect::new(x, y, side, side),
+                Scalar::all(255.0),
+                -1,
+                imgproc::LINE_8,
+                0,
+            )
+            .unwrap();
+        }
+        Masks {
+            leaf: zero(),
+            flower,
+            canopy: zero(),
+            canopy_interior: zero(),
+            lightness: zero(),
+        }
+    }
+
+    #[test]
+    fn flowers_that_touch_count_as_many() {
+        // Pot radius 14 px: one flower's blob is at most pi (0.21 r)^2 =
+        // 27.2 px^2. Three apart: three.
+        let r = 14.0;
+        let apart = flower_masks(60, 60, &[(5, 5, 5), (20, 5, 5), (35, 5, 5)]);
+        assert_eq!(
+            count_flowers_in(&apart, (0, 0, 59, 59), r, |_, _| true).unwrap(),
+            3
+        );
+        // Six flowers in two blobs of three (81 px^2 each): six, where the
+        // median blob alone made them two.
+        let merged = flower_masks(60, 60, &[(5, 5, 9), (30, 30, 9)]);
+        assert_eq!(
+            count_flowers_in(&merged, (0, 0, 59, 59), r, |_, _| true).unwrap(),
+            6
+        );
+        // Only the owned blobs count.
+        let owned = count_flowers_in(&merged, (0, 0, 59, 59), r, |x, _| x < 20).unwrap();
+        assert_eq!(owned, 3);
+    }
 
     #[test]
     fn circular_runs_wrap_through_zero_and_keep_only_long_ones() {
