@@ -245,7 +245,7 @@ fn eval_refuses_a_missing_folder_and_scores_the_committed_fixtures() {
     }
     // Regression floors a little under what the committed fixtures score
     // (2026-12-21: recall 0.946, precision 0.965, centre median 7.1 mm,
-    // 2.9 mm where the rim was fitted, canopy radius 3.9 %; see
+    // 2.9 mm where the rim was fitted, canopy radius 3.7 %; see
     // docs/vision.md); the laser spot meets its target.
     assert!(s["laser_err_px"]["median"].as_f64().unwrap() <= 0.5, "{s}");
     assert!(s["recall"].as_f64().unwrap() >= 0.935, "{s}");

@@ -14,7 +14,11 @@
 //! -> 3.88 % (`serra vision eval`); the per-plant errors pooled over ten
 //! 800 x 600 renders, 6.48 -> 5.77 % (standard) and 4.49 % unchanged
 //! (held-out, which has no green pots); over six 1280 x 960 renders 7.07
-//! -> 6.42 % and 3.23 % unchanged.
+//! -> 6.42 % and 3.23 % unchanged. The plants found under a neighbour's
+//! canopy (`hidden`) measured their extent apart, without the rule, until
+//! both went through [`SectorExtents`]: one fixture plant 15.5 -> 2.2 %
+//! (fixtures 3.88 -> 3.69 %), nothing else moved on the ten renders or the
+//! six at 1280 x 960.
 //!
 //! Sectors cut by a neighbour's canopy (where the leaves go on beneath it)
 //! were raised to the median of the uncut ones for a while: the radius came
@@ -22,7 +26,7 @@
 //! keeps its nozzle out of every neighbour's canopy, then found no clear
 //! entry for one plant in 5 of 16 spray demos (none in 16 without it).
 
-use super::measure::SECTORS;
+use super::measure::{sector_at, SECTORS};
 use super::pot;
 
 /// Opening radius (working px) that removes a rim's thin ring but not a
@@ -56,6 +60,53 @@ pub fn mean_extent(ext: &[f64; SECTORS]) -> Option<f64> {
     Some(e.iter().sum::<f64>() / SECTORS as f64)
 }
 
+/// The farthest canopy pixel per sector about a plant's axis (working px),
+/// leaving out a green rim's band: what [`mean_extent`] averages into the
+/// canopy radius. The plants measured in their own region and those found
+/// under a neighbour's canopy both take their pixels through it.
+#[derive(Debug, Clone)]
+pub struct SectorExtents {
+    axis: (f64, f64),
+    green_rim: Option<RimCircle>,
+    ext: [f64; SECTORS],
+}
+
+impl SectorExtents {
+    /// No pixel yet, about `axis`, without the band of `green_rim`.
+    pub fn new(axis: (f64, f64), green_rim: Option<RimCircle>) -> Self {
+        Self {
+            axis,
+            green_rim,
+            ext: [0.0; SECTORS],
+        }
+    }
+
+    /// Take the canopy pixel at `(x, y)`: its far edge (half a pixel out)
+    /// raises its sector's extent, unless it lies in the green rim's band.
+    pub fn add(&mut self, x: f64, y: f64) {
+        let (dx, dy) = (x - self.axis.0, y - self.axis.1);
+        let sct = sector_at(dx, dy);
+        let e = self.ext[sct];
+        // Surely no farther than the sector's farthest point so far: no
+        // hypot (most pixels are not the farthest).
+        if e > 0.5 && pot::surely_outside(dx * dx + dy * dy, e - 0.5, f64::INFINITY) {
+            return;
+        }
+        if self.green_rim.is_some_and(|c| c.band_holds(x, y)) {
+            return;
+        }
+        let d = pot::dist(dx, dy) + 0.5;
+        if d > e {
+            self.ext[sct] = d;
+        }
+    }
+
+    /// The canopy radius: [`mean_extent`] of the sectors.
+    pub fn radius(&self) -> Option<f64> {
+        mean_extent(&self.ext)
+    }
+}
+
 /// A rim's circle (working px): centre and radius.
 #[derive(Debug, Clone, Copy)]
 pub struct RimCircle {
@@ -71,6 +122,20 @@ impl RimCircle {
         let d = pot::dist(x - self.centre.0, y - self.centre.1) - self.radius;
         d.abs() < RIM_BAND * self.radius + 1.0
     }
+}
+
+/// The rim of radius `radius` (when fitted) about `centre` when it is a
+/// green pot's (see [`is_green_rim`]).
+pub fn green_rim(
+    canopy: &[u8],
+    thick: &[u8],
+    size: (usize, usize),
+    centre: (f64, f64),
+    radius: Option<f64>,
+) -> Option<RimCircle> {
+    radius
+        .map(|radius| RimCircle { centre, radius })
+        .filter(|&c| is_green_rim(canopy, thick, size, c))
 }
 
 /// Whether a rim is a green pot's: on at least [`GREEN_RIM_SHARE`] of the
@@ -149,6 +214,28 @@ mod tests {
         let out = masks::morph(&mat, imgproc::MORPH_OPEN, THIN_RADIUS_PX).unwrap();
         assert_eq!(out.cols() as usize, w);
         out.data_bytes().unwrap().to_vec()
+    }
+
+    #[test]
+    fn sector_extents_keep_the_farthest_pixel_and_skip_a_green_band() {
+        let rim = RimCircle {
+            centre: (0.0, 0.0),
+            radius: 10.0,
+        };
+        // Along +x: pixels at 5, 8 and 11 (in the band 10 +- 2).
+        let mut plain = SectorExtents::new((0.0, 0.0), None);
+        let mut green = SectorExtents::new((0.0, 0.0), Some(rim));
+        for x in [5.0, 11.0, 8.0] {
+            plain.add(x, 0.0);
+            green.add(x, 0.0);
+        }
+        // One sector filled: its extent is the radius (far edge, +0.5).
+        assert_eq!(plain.radius(), Some(11.5));
+        assert_eq!(green.radius(), Some(8.5));
+        // Beyond the band a leaf counts again.
+        green.add(13.0, 0.0);
+        assert_eq!(green.radius(), Some(13.5));
+        assert_eq!(SectorExtents::new((0.0, 0.0), None).radius(), None);
     }
 
     #[test]

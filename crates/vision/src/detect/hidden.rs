@@ -21,7 +21,7 @@ use opencv::prelude::*;
 use super::extent;
 use super::lattice::Lattice;
 use super::masks::Masks;
-use super::measure::{self, SECTORS};
+use super::measure;
 use super::{parallax, pot, DetectError, DetectParams, PlantDetection};
 
 /// What a rim fitted from a candidate must show to be a hidden plant.
@@ -87,6 +87,8 @@ pub struct Frame<'a> {
     pub edges: &'a pot::RimEdges,
     /// The masks at working resolution.
     pub masks: &'a Masks,
+    /// The canopy without its thin parts (see [`extent::is_green_rim`]).
+    pub thick_canopy: &'a [u8],
     /// The pot radius (working px).
     pub r: f64,
     /// Working-to-full scale per axis.
@@ -240,7 +242,10 @@ fn cell_measure(
                 .all(|o| (fx - o.0).powi(2) + (fy - o.1).powi(2) >= d2)
     };
     let (mut area, mut su, mut sv, mut border) = (0.0, 0.0, 0.0, false);
-    let mut ext = [0.0f64; SECTORS];
+    // A green pot's rim is no canopy, as for the plants in their own
+    // region.
+    let green_rim = extent::green_rim(canopy, f.thick_canopy, (w, h), c, pot_radius.map(|r| r / s));
+    let mut ext = extent::SectorExtents::new(axis, green_rim);
     for y in y0..=y1 {
         for x in x0..=x1 {
             if canopy[y * w + x] == 0 || !owns(x, y) {
@@ -254,13 +259,11 @@ fn cell_measure(
                 || y <= measure::EDGE
                 || x + 1 + measure::EDGE >= w
                 || y + 1 + measure::EDGE >= h;
-            let (dx, dy) = (fx - axis.0, fy - axis.1);
-            let sct = measure::sector_at(dx, dy);
-            ext[sct] = ext[sct].max(dx.hypot(dy) + 0.5);
+            ext.add(fx, fy);
         }
     }
     let rp = pot_radius.map_or(f.r, |r| r / s);
-    let canopy_r = extent::mean_extent(&ext).unwrap_or(rp);
+    let canopy_r = ext.radius().unwrap_or(rp);
     let centre = if area > 0.0 {
         measure::work_to_full(f.scale, su / area, sv / area)
     } else {
@@ -295,10 +298,12 @@ mod tests {
     use super::*;
 
     /// What a frame's measures share, for pots of 40 px at full
-    /// resolution: the parameters, the masks and the rim edges of `img`.
+    /// resolution: the parameters, the masks (and the canopy opened as
+    /// `measure_all` opens it) and the rim edges of `img`.
     struct Parts {
         params: DetectParams,
         masks: Masks,
+        thick: Vec<u8>,
         edges: pot::RimEdges,
     }
 
@@ -312,9 +317,19 @@ mod tests {
             masks.set_pot_radius(40.0).unwrap();
             let mut edges = pot::RimEdges::default();
             edges.update(img, 40.0).unwrap();
+            let thick = masks::morph(
+                &masks.canopy,
+                opencv::imgproc::MORPH_OPEN,
+                extent::THIN_RADIUS_PX,
+            )
+            .unwrap()
+            .data_bytes()
+            .unwrap()
+            .to_vec();
             Parts {
                 params,
                 masks,
+                thick,
                 edges,
             }
         }
@@ -324,6 +339,7 @@ mod tests {
             Frame {
                 edges: &self.edges,
                 masks: &self.masks,
+                thick_canopy: &self.thick,
                 r: 40.0,
                 scale: (1.0, 1.0),
                 pp,

@@ -269,37 +269,20 @@ pub fn measure_all(
         let axis = parallax::from_stem(center, pp, k_frame);
         let (ax, ay) = full_to_work((sx, sy), axis);
         // A green pot's rim is no canopy (see `extent`).
-        let green_rim = pot_r
-            .map(|pr| extent::RimCircle {
-                centre: (cwx, cwy),
-                radius: pr / s,
-            })
-            .filter(|&c| extent::is_green_rim(canopy, thick, (w, h), c));
-        let mut ext = [0.0f64; SECTORS];
+        let green_rim =
+            extent::green_rim(canopy, thick, (w, h), (cwx, cwy), pot_r.map(|pr| pr / s));
+        let mut ext = extent::SectorExtents::new((ax, ay), green_rim);
         for y in a.y0.max(0) as usize..=a.y1 as usize {
             for x in a.x0.max(0) as usize..=a.x1 as usize {
                 let i = y * w + x;
-                if labels[i] != label || canopy[i] == 0 {
-                    continue;
-                }
-                let (dx, dy) = (x as f64 - ax, y as f64 - ay);
-                let sct = sector_at(dx, dy);
-                // Surely no farther than the sector's farthest point so
-                // far: no hypot (most pixels are not the farthest).
-                let e = ext[sct];
-                if e > 0.5 && pot::surely_outside(dx * dx + dy * dy, e - 0.5, f64::INFINITY) {
-                    continue;
-                }
-                if green_rim.is_some_and(|c| c.band_holds(x as f64, y as f64)) {
-                    continue;
-                }
-                let d = pot::dist(dx, dy) + 0.5;
-                if d > e {
-                    ext[sct] = d;
+                if labels[i] == label && canopy[i] != 0 {
+                    ext.add(x as f64, y as f64);
                 }
             }
         }
-        let canopy_r = extent::mean_extent(&ext).unwrap_or((a.area / std::f64::consts::PI).sqrt());
+        let canopy_r = ext
+            .radius()
+            .unwrap_or((a.area / std::f64::consts::PI).sqrt());
         let outline = outline_of(labels, canopy, label, a, w)?
             .into_iter()
             .map(|(x, y)| to_full(x, y))
@@ -330,6 +313,7 @@ pub fn measure_all(
     let frame = hidden::Frame {
         edges,
         masks: m,
+        thick_canopy: thick,
         r,
         scale: (sx, sy),
         pp,
