@@ -250,60 +250,54 @@ mod tests {
     /// Brute force over the family of symmetric 7-segment profiles: jerk
     /// time tj in (0, a/j], constant-acceleration time tc >= 0, with the
     /// peak velocity j tj (tj + tc) <= v; the cruise fills the rest of the
-    /// distance. Returns the smallest duration found on a grid.
-    /// The grid is refined three times around the best point found.
+    /// distance. Returns the smallest duration found: for each tj the best
+    /// tc ([`best_over`] on a grid refined about its best point), and over
+    /// tj the same. Searched one variable at a time: a grid refined in a box
+    /// about the best (tj, tc) locked onto the wrong stretch of the valley
+    /// of near-optimal profiles, which runs diagonally (a short move whose
+    /// optimum has tc = 0 came out 1.2 % long, the saved case `a9ece224`).
     fn brute_force(d: f64, l: &AxisLimits, n: usize) -> f64 {
-        let mut best = f64::INFINITY;
         let tj_max = l.a_max / l.j_max;
         // Upper bound of tc: the peak velocity reaching v, or the distance.
         let tc_max = (l.v_max / l.a_max).min((d / l.a_max).sqrt()) * 1.01;
-        let (mut tj_lo, mut tj_hi, mut tc_lo, mut tc_hi) = (0.0, tj_max, 0.0, tc_max);
+        let best_tc = |tj: f64| best_over(0.0, tc_max, n, |tc| family(d, l, tj, tc));
+        best_over(0.0, tj_max, n, |tj| (tj > 0.0).then(|| best_tc(tj)))
+    }
+
+    /// The smallest finite value of `f` over `[lo, hi]` on a grid of `n`
+    /// steps, refined three times to 2 steps either side of the best point
+    /// (infinite when `f` is nowhere finite).
+    fn best_over(lo: f64, hi: f64, n: usize, f: impl Fn(f64) -> Option<f64>) -> f64 {
+        let (mut lo, mut hi) = (lo, hi);
+        let (mut best, mut at) = (f64::INFINITY, None);
         for _round in 0..4 {
-            let (mut bj, mut bc) = (tj_hi, tc_lo);
-            let round_best = best;
-            for i in 1..=n {
-                let tj = tj_lo + (tj_hi - tj_lo) * i as f64 / n as f64;
-                for k in 0..=n {
-                    let tc = tc_lo + (tc_hi - tc_lo) * k as f64 / n as f64;
-                    if let Some(t) = family(d, l, tj, tc) {
-                        if t < best {
-                            best = t;
-                            bj = tj;
-                            bc = tc;
-                        }
-                    }
+            for i in 0..=n {
+                let x = lo + (hi - lo) * i as f64 / n as f64;
+                if let Some(t) = f(x).filter(|t| t.is_finite() && *t < best) {
+                    best = t;
+                    at = Some(x);
                 }
             }
-            let _ = round_best;
-            let wj = (tj_hi - tj_lo) * 2.0 / n as f64;
-            let wc = (tc_hi - tc_lo) * 2.0 / n as f64;
-            tj_lo = (bj - wj).max(0.0);
-            tj_hi = (bj + wj).min(tj_max);
-            tc_lo = (bc - wc).max(0.0);
-            tc_hi = bc + wc;
+            let Some(x) = at else { break };
+            let w = (hi - lo) * 2.0 / n as f64;
+            (lo, hi) = ((x - w).max(lo), (x + w).min(hi));
         }
         best
     }
 
     /// Duration of the family member (tj, tc) that covers d, if feasible.
     fn family(d: f64, l: &AxisLimits, tj: f64, tc: f64) -> Option<f64> {
-        let mut best = f64::INFINITY;
-        {
-            {
-                let vp = l.j_max * tj * (tj + tc);
-                if vp > l.v_max * (1.0 + 1e-12) || tj <= 0.0 {
-                    return None;
-                }
-                let ta = 2.0 * tj + tc;
-                let d_acc = vp * ta; // accel + decel
-                if d_acc > d {
-                    return None;
-                }
-                let tv = (d - d_acc) / vp;
-                best = best.min(2.0 * ta + tv);
-            }
+        let vp = l.j_max * tj * (tj + tc);
+        if vp > l.v_max * (1.0 + 1e-12) || tj <= 0.0 {
+            return None;
         }
-        Some(best)
+        let ta = 2.0 * tj + tc;
+        let d_acc = vp * ta; // accel + decel
+        if d_acc > d {
+            return None;
+        }
+        let tv = (d - d_acc) / vp;
+        Some(2.0 * ta + tv)
     }
 
     #[test]
