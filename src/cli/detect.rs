@@ -230,6 +230,7 @@ fn one_image(
             && d.params().laser_beam_px == p.laser_beam_px
             && d.params().canopy_parallax == p.canopy_parallax
             && d.params().principal_point_px == p.principal_point_px
+            && d.params().pot_grid_bases_px == p.pot_grid_bases_px
     });
     if same != Some(true) {
         match Detector::new(p) {

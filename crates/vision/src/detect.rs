@@ -126,6 +126,12 @@ pub struct DetectParams {
     /// Estimate `k` per frame from the plants whose rim is fitted (at least
     /// three), falling back to `canopy_parallax`.
     pub estimate_parallax: bool,
+    /// The image bases (px, at the rim plane) of the pot grids of the
+    /// pallets the cell handles (see [`crate::pallet`]), from the camera
+    /// model; empty when unknown. Where too few rims show for a grid of
+    /// their own, the frame's grid is fitted from these by its origin.
+    #[serde(default)]
+    pub pot_grid_bases_px: Vec<[[f64; 2]; 2]>,
 }
 
 impl Default for DetectParams {
@@ -146,6 +152,7 @@ impl Default for DetectParams {
             principal_point_px: None,
             canopy_parallax: 0.0,
             estimate_parallax: true,
+            pot_grid_bases_px: Vec::new(),
         }
     }
 }
@@ -177,6 +184,16 @@ impl DetectParams {
             return Err(DetectError::Param {
                 field: "canopy_parallax",
                 reason: format!("{} is outside [0, 1)", self.canopy_parallax),
+            });
+        }
+        if let Some(b) = self
+            .pot_grid_bases_px
+            .iter()
+            .find(|b| !b.iter().flatten().all(|v| v.is_finite()))
+        {
+            return Err(DetectError::Param {
+                field: "pot_grid_bases_px",
+                reason: format!("{b:?} is not a finite basis"),
             });
         }
         if let Some(q) = self.principal_point_px {

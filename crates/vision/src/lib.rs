@@ -17,6 +17,7 @@ pub mod ground_truth;
 pub mod intrinsics;
 pub mod laser;
 pub mod merge;
+pub mod pallet;
 pub mod plant_map;
 pub mod relight;
 pub mod render;

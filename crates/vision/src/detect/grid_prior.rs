@@ -124,6 +124,87 @@ pub(super) fn grid_through_stems(stems: &[Stem], r_frame: f64) -> Option<(Lattic
     (near.len() >= 3).then(|| (grid, upper_median(&mut near) / r_frame))
 }
 
+/// A grid of a known basis (see [`Lattice::fit_to_basis`]) needs this many
+/// stems on it, and this share of the frame's stems.
+const BASIS_GRID_MIN_INLIERS: usize = 3;
+const BASIS_GRID_MIN_SHARE: f64 = 0.6;
+
+/// A rim-fitted stem farther than this many pitches from its node of a
+/// grid from the pallet's pattern is not believed. Under closed canopies
+/// few rims show, and the fits there are mostly leaf edges: on dense
+/// pallets they were 20-38 mm off at the median, against 2-5 mm for the
+/// rims of other layouts.
+const RIM_OFF_NODE: f64 = 0.22;
+
+/// Whether stem `c` (px) lies off its node of `grid` (see [`RIM_OFF_NODE`]).
+pub(super) fn off_node(grid: &Lattice, c: [f64; 2]) -> bool {
+    let q = grid.nearest_node(c);
+    pot::dist(q[0] - c[0], q[1] - c[1]) > RIM_OFF_NODE * grid.pitch()
+}
+
+/// A rim-fitted stem counts this many times a canopy-placed one in the
+/// vote for a known basis's origin (its stem is 1-3 px off where it is
+/// right, a placed one about a fifth of a pitch).
+const RIM_WEIGHT: f64 = 3.0;
+
+/// The pot grid of the frame from the known bases of the pallets' grids
+/// (`bases`, px; see [`crate::pallet`]) through all the `stems`, when the
+/// rims are too few for a grid of their own: of the bases, the one with
+/// the most stems on it (then the closest, against the side of its cell),
+/// when it holds [`BASIS_GRID_MIN_INLIERS`] of them and
+/// [`BASIS_GRID_MIN_SHARE`] of all.
+///
+/// The basis is taken as the camera gives it, not rescaled to the stems:
+/// through the pallet's pattern over the whole frame it is within 0-2 % of
+/// the lattice through the true pots, and a scale fitted to canopy-placed
+/// stems moved the nodes more than it mended (on the fixtures, five
+/// standard and five held-out seeds, +-6 %: centre medians 6.4 -> 7.4,
+/// 6.6 -> 6.8 and 5.3 -> 5.6 mm for misses and false plants 18 -> 15, 52 ->
+/// 62 and 71 -> 61). Nor is it fitted to the canopies' centres with their
+/// magnification as the frame's parallax: false plants and misses rose to
+/// 15 / 71 / 78 and the offset of the whole grid stayed (10-40 px on dense
+/// pallets, from the stems' own errors of about 30 px, averaged over 6-10).
+pub(super) fn grid_from_bases(
+    stems: &[Stem],
+    bases: &[[[f64; 2]; 2]],
+    r_frame: f64,
+) -> Option<Lattice> {
+    let weighted: Vec<([f64; 2], f64)> = stems
+        .iter()
+        .map(|st| (st.0, if st.1.is_some() { RIM_WEIGHT } else { 1.0 }))
+        .collect();
+    let mut best: Option<((usize, f64), Lattice)> = None;
+    for [a, b] in bases {
+        let Some(g) = Lattice::fit_to_basis(&weighted, (*a, *b)) else {
+            continue;
+        };
+        let mut near: Vec<f64> = stems
+            .iter()
+            .map(|st| {
+                let q = g.nearest_node(st.0);
+                pot::dist(q[0] - st.0[0], q[1] - st.0[1])
+            })
+            .filter(|d| *d <= LATTICE_SNAP * r_frame)
+            .collect();
+        let spread = if near.is_empty() {
+            f64::INFINITY
+        } else {
+            upper_median(&mut near)
+        };
+        // A finer grid lies nearer any point: its spread is judged against
+        // the side of its cell.
+        let cell = lattice::cross(g.a, g.b).abs().sqrt();
+        let score = (g.inliers, -spread / cell);
+        if best.is_none_or(|(sc, _)| score.0 > sc.0 || (score.0 == sc.0 && score.1 > sc.1)) {
+            best = Some((score, g));
+        }
+    }
+    let (_, g) = best?;
+    (g.inliers >= BASIS_GRID_MIN_INLIERS
+        && g.inliers as f64 >= BASIS_GRID_MIN_SHARE * stems.len() as f64)
+        .then_some(g)
+}
+
 /// A stem point (full-res px) and its rim's radius when one was fitted.
 pub(super) type Stem = ([f64; 2], Option<f64>);
 
@@ -245,6 +326,57 @@ mod tests {
         );
         // Four stems are too few.
         assert!(grid_through_stems(&stems[..4], 60.0).is_none());
+    }
+
+    #[test]
+    fn the_pallets_pattern_is_told_from_the_others_by_its_stems() {
+        // Canopy-placed stems of a 176 px square grid, 15-25 px off their
+        // nodes, one rim-fitted; the bases of three patterns offered.
+        let offs = [
+            [15.0, -10.0],
+            [-18.0, 12.0],
+            [10.0, 20.0],
+            [-22.0, -8.0],
+            [12.0, 16.0],
+            [20.0, -14.0],
+            [-9.0, -21.0],
+        ];
+        let stems: Vec<Stem> = (0..7)
+            .map(|k| {
+                let (i, j) = ((k % 4) as f64, (k / 4) as f64);
+                let o = offs[k];
+                let c = [90.0 + 176.0 * i + o[0], 100.0 + 176.0 * j + o[1]];
+                (c, (k == 3).then_some(66.0))
+            })
+            .collect();
+        let square = [[176.0, 0.0], [0.0, 176.0]];
+        let larger = [[190.0, 0.0], [0.0, 190.0]];
+        let offset_rows = [[140.0, 80.0], [0.0, 160.0]];
+        let g = grid_from_bases(&stems, &[offset_rows, larger, square], 66.0)
+            .expect("a grid from the square pattern");
+        assert!((g.pitch() - 176.0).abs() < 1e-6, "pitch {}", g.pitch());
+        for (i, j) in [(0.0, 0.0), (3.0, 1.0), (1.0, 2.0)] {
+            let p = [90.0 + 176.0 * i, 100.0 + 176.0 * j];
+            let q = g.nearest_node(p);
+            assert!((q[0] - p[0]).hypot(q[1] - p[1]) < 15.0, "{q:?} vs {p:?}");
+        }
+        // A rim fitted off its node is not believed; one on it is.
+        assert!(off_node(&g, [90.0 + 176.0 + 50.0, 100.0]));
+        assert!(!off_node(&g, [90.0 + 176.0 + 8.0, 100.0 - 6.0]));
+        // Stems scattered off every node of every offered basis: no grid.
+        let scattered: Vec<Stem> = (0..7)
+            .map(|k| {
+                let t = 2.4 * k as f64;
+                (
+                    [400.0 + 90.0 * k as f64 * t.cos(), 300.0 + 70.0 * t.sin()],
+                    None,
+                )
+            })
+            .collect();
+        let none = grid_from_bases(&scattered, &[square], 66.0);
+        assert!(none.is_none(), "{none:?}");
+        // No bases (no camera): no grid.
+        assert!(grid_from_bases(&stems, &[], 66.0).is_none());
     }
 
     #[test]

@@ -78,7 +78,7 @@ fn dot(v: [f64; 2], w: [f64; 2]) -> f64 {
 }
 
 /// The signed area of the parallelogram on `v` and `w`.
-fn cross(v: [f64; 2], w: [f64; 2]) -> f64 {
+pub(super) fn cross(v: [f64; 2], w: [f64; 2]) -> f64 {
     v[0] * w[1] - v[1] * w[0]
 }
 
@@ -293,6 +293,77 @@ impl Lattice {
         (inliers >= MIN_INLIERS).then_some(Lattice { inliers, ..refined })
     }
 
+    /// The lattice of a known basis `(a, b)` (px, from the pallet's pot
+    /// grid in millimetres and the camera, see [`crate::pallet`]) best
+    /// supported by `points` (px, each with a weight): every point proposes
+    /// the origin, moved by the mean offset of the points within
+    /// [`GATHER_TOL`] of a node; the weights of those points score it, and
+    /// the best is moved so once more. `inliers` counts the points within
+    /// [`GATHER_TOL`] of a node of the result (a known basis has no freedom
+    /// for a chance fit to use: the tolerance of the refinement, not the
+    /// tighter one of [`Lattice::fit`]); `None` for a degenerate basis or
+    /// no points.
+    pub fn fit_to_basis(
+        points: &[([f64; 2], f64)],
+        (a, b): ([f64; 2], [f64; 2]),
+    ) -> Option<Lattice> {
+        let prior = Lattice {
+            origin: [0.0, 0.0],
+            a,
+            b,
+            inliers: 0,
+        }
+        .reduced();
+        let finite = |v: [f64; 2]| v[0].is_finite() && v[1].is_finite();
+        let area = cross(prior.a, prior.b).abs();
+        if !(finite(prior.a) && finite(prior.b))
+            || area < 1e-9
+            || area < MIN_SIN * norm(prior.a) * norm(prior.b)
+        {
+            return None;
+        }
+        let pts: Vec<[f64; 2]> = points.iter().map(|s| s.0).collect();
+        let support = |l: &Lattice| -> f64 {
+            l.within(&pts, GATHER_TOL)
+                .iter()
+                .zip(points)
+                .filter(|(k, _)| k.is_some())
+                .map(|(_, s)| s.1)
+                .sum()
+        };
+        let mut best: Option<(f64, Lattice)> = None;
+        for &(o, _) in points.iter().filter(|s| finite(s.0) && s.1 > 0.0) {
+            let cand = Lattice { origin: o, ..prior };
+            let cand = cand.refine_origin(&pts).unwrap_or(cand);
+            let score = support(&cand);
+            if best.is_none_or(|(s, _)| score > s) {
+                best = Some((score, cand));
+            }
+        }
+        let (_, lat) = best?;
+        let lat = lat.refine_origin(&pts).unwrap_or(lat);
+        let inliers = lat.within(&pts, GATHER_TOL).iter().flatten().count();
+        Some(Lattice { inliers, ..lat })
+    }
+
+    /// The origin moved by the mean offset of the points within
+    /// [`GATHER_TOL`] of a node.
+    fn refine_origin(&self, pts: &[[f64; 2]]) -> Option<Lattice> {
+        let on = self.within(pts, GATHER_TOL);
+        let (mut du, mut dv, mut n) = (0.0, 0.0, 0.0);
+        for (p, k) in pts.iter().zip(&on) {
+            let Some(k) = k else { continue };
+            let q = self.node(k[0], k[1]);
+            du += p[0] - q[0];
+            dv += p[1] - q[1];
+            n += 1.0;
+        }
+        (n > 0.0).then(|| Lattice {
+            origin: [self.origin[0] + du / n, self.origin[1] + dv / n],
+            ..*self
+        })
+    }
+
     /// Least squares for origin, a and b over the anchors within
     /// [`GATHER_TOL`] of a node.
     fn refine(&self, pts: &[[f64; 2]]) -> Option<Lattice> {
@@ -393,7 +464,66 @@ mod tests {
         assert!(Lattice::fit(&row, f64::NAN).is_none());
     }
 
+    #[test]
+    fn a_known_basis_is_placed_by_noisy_stems_and_a_stray_one() {
+        // A 185 px square grid turned 24 degrees; seven stems off their
+        // nodes by up to 30 px (canopy-placed), one between nodes.
+        let (c, s) = (24f64.to_radians().cos(), 24f64.to_radians().sin());
+        let (a, b) = ([185.0 * c, 185.0 * s], [-185.0 * s, 185.0 * c]);
+        let nodes = grid([120.0, 90.0], a, b, 3, 4);
+        let offs = [
+            [20.0, -12.0],
+            [-25.0, 9.0],
+            [8.0, 28.0],
+            [-14.0, -22.0],
+            [27.0, 3.0],
+            [-6.0, -26.0],
+            [15.0, 18.0],
+        ];
+        let mut pts: Vec<([f64; 2], f64)> = [0, 2, 3, 5, 6, 9, 11]
+            .iter()
+            .zip(offs)
+            .map(|(&k, o)| ([nodes[k][0] + o[0], nodes[k][1] + o[1]], 1.0))
+            .collect();
+        let half = [0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1])];
+        pts.push(([nodes[5][0] + half[0], nodes[5][1] + half[1]], 1.0));
+        let lat = Lattice::fit_to_basis(&pts, (a, b)).expect("a lattice");
+        assert_eq!(lat.inliers, 7);
+        // The stems' mean error, not any one stem's: every node, seen or
+        // not, within 12 px.
+        for p in &nodes {
+            let q = lat.nearest_node(*p);
+            assert!(norm(sub(q, *p)) < 12.0, "{q:?} vs {p:?}");
+        }
+        // A basis that fixes one direction only, or a non-finite one, fits
+        // nothing; nor do no points.
+        assert!(Lattice::fit_to_basis(&pts, (a, [2.0 * a[0], 2.0 * a[1]])).is_none());
+        assert!(Lattice::fit_to_basis(&pts, ([f64::NAN, 0.0], b)).is_none());
+        assert!(Lattice::fit_to_basis(&[], (a, b)).is_none());
+    }
+
     proptest! {
+        /// Any points at all (scattered, repeated, non-finite) and any
+        /// basis give a lattice of that basis or none, without panicking.
+        #[test]
+        fn any_points_fit_a_known_basis_or_none(
+            pts in proptest::collection::vec(
+                (prop_oneof![-2000.0f64..2000.0, Just(f64::NAN), Just(0.0)],
+                 prop_oneof![-2000.0f64..2000.0, Just(f64::INFINITY), Just(0.0)],
+                 prop_oneof![0.0f64..4.0, Just(f64::NAN)]),
+                0..14),
+            a in (prop_oneof![-300.0f64..300.0, Just(f64::NAN)], -300.0f64..300.0),
+            b in (-300.0f64..300.0, -300.0f64..300.0),
+        ) {
+            let points: Vec<([f64; 2], f64)> = pts.iter().map(|&(u, v, w)| ([u, v], w)).collect();
+            if let Some(lat) = Lattice::fit_to_basis(&points, ([a.0, a.1], [b.0, b.1])) {
+                prop_assert!(lat.origin[0].is_finite() && lat.origin[1].is_finite());
+                prop_assert!(lat.inliers <= points.len());
+                let area = cross([a.0, a.1], [b.0, b.1]).abs();
+                prop_assert!((cross(lat.a, lat.b).abs() - area).abs() <= 1e-6 * area.max(1.0));
+            }
+        }
+
         /// Any rotation, pitch and skew of a pallet grid, seen through at
         /// least half its nodes with the anchors' jitter, is recovered:
         /// every node (seen or not) is predicted within 12 % of the pitch.

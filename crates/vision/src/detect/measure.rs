@@ -8,8 +8,8 @@ use opencv::imgproc;
 use opencv::prelude::*;
 
 use super::grid_prior::{
-    grid_agrees, grid_through_stems, stem_on_grid, Stem, SEARCH_GRID_SPREAD_MAX,
-    STEM_GRID_SPREAD_MAX,
+    self, grid_agrees, grid_from_bases, grid_through_stems, stem_on_grid, Stem,
+    SEARCH_GRID_SPREAD_MAX, STEM_GRID_SPREAD_MAX,
 };
 use super::lattice::Lattice;
 use super::masks::Masks;
@@ -221,14 +221,16 @@ pub fn measure_all(
     // the stems themselves, where it explains them closely; one that
     // explains them less closely still shows where to look for hidden
     // plants.
-    let (grid, search_grid) = match grid {
-        Some(g) => (Some(g), None),
-        None => {
-            let through = grid_through_stems(&stems, r_frame);
-            let within = |max: f64| through.filter(|t| t.1 <= max).map(|t| t.0);
-            (within(STEM_GRID_SPREAD_MAX), within(SEARCH_GRID_SPREAD_MAX))
-        }
-    };
+    let from_rims = grid.is_some();
+    let (grid, search_grid) =
+        match grid.or_else(|| grid_from_bases(&stems, &p.pot_grid_bases_px, r_frame)) {
+            Some(g) => (Some(g), None),
+            None => {
+                let through = grid_through_stems(&stems, r_frame);
+                let within = |max: f64| through.filter(|t| t.1 <= max).map(|t| t.0);
+                (within(STEM_GRID_SPREAD_MAX), within(SEARCH_GRID_SPREAD_MAX))
+            }
+        };
     // The canopy-placed stems move to the grid's nodes, unless the grid
     // disagrees with them as a whole (see `grid_agrees`).
     let fitted = grid.is_some();
@@ -239,6 +241,23 @@ pub fn measure_all(
         agrees = grid.is_some(),
         "pot grid"
     );
+    let mut anchors = anchors;
+    if let Some(g) = grid.as_ref().filter(|_| !from_rims) {
+        // A grid that the rims could not fit (closed canopies) came from
+        // the pallet's known pattern through every stem: a rim fitted off
+        // its node there is most often a neighbour's leaf edge (see
+        // `grid_prior::RIM_OFF_NODE`), and its stem is placed again.
+        for st in stems.iter_mut().filter(|st| st.1.is_some()) {
+            if grid_prior::off_node(g, st.0) {
+                st.1 = None;
+            }
+        }
+        anchors = stems
+            .iter()
+            .filter(|st| st.1.is_some())
+            .map(|st| st.0)
+            .collect();
+    }
     if let Some(g) = &grid {
         let frame = (edges, m, r_frame, (sx, sy));
         for st in stems.iter_mut().filter(|st| st.1.is_none()) {

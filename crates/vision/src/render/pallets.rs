@@ -21,6 +21,7 @@ use super::noise::sub_seed;
 use super::{post, render, sample_conditions, Conditions, RenderError, RenderRequest};
 use crate::camera_model::CameraModel;
 use crate::ground_truth::GroundTruth;
+use crate::pallet::{PotGrid, OFFSET_ROWS_140_160, SQUARE_176, SQUARE_180};
 
 /// The layouts the generator draws from.
 pub const LAYOUTS: [&str; 5] = ["grid", "dense", "sparse", "staggered", "mixed"];
@@ -174,19 +175,27 @@ pub fn generate_styled_pallet(
         },
     };
     let grid: Vec<(f64, f64)> = if layout == "staggered" {
+        // Rows a.y apart, places b.z apart along a row, odd rows shifted
+        // by a.z (half a place).
+        let PotGrid { a_mm, b_mm, .. } = OFFSET_ROWS_140_160;
         let mut g = Vec::new();
         for row in 0..4 {
             for col in 0..6 {
-                let off = if row % 2 == 1 { 80.0 } else { 0.0 };
+                let off = if row % 2 == 1 { a_mm[1] } else { 0.0 };
                 g.push((
-                    (row as f64 - 1.5) * 140.0,
-                    (col as f64 - 2.75) * 160.0 + off,
+                    (row as f64 - 1.5) * a_mm[0],
+                    (col as f64 - 2.75) * b_mm[1] + off,
                 ));
             }
         }
         g
     } else {
-        let pitch = if layout == "dense" { 176.0 } else { 180.0 };
+        let square = if layout == "dense" {
+            SQUARE_176
+        } else {
+            SQUARE_180
+        };
+        let pitch = square.a_mm[0];
         let mut g = Vec::new();
         for row in 0..3 {
             for col in 0..5 {

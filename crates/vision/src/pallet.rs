@@ -1,0 +1,124 @@
+//! The pallets the cell handles: how each holds its pots.
+//!
+//! Greenhouse pallets are made to a few patterns, and the cell is told
+//! which it handles. Each pattern is a lattice of pot places in the base
+//! frame's horizontal plane; seen from the camera at a known pose it is a
+//! lattice in the image whose basis is known before any pot is seen (see
+//! [`PotGrid::basis_px`]), so that under closed canopies, where few rims
+//! show, a handful of stems placed from their canopies fix the frame's
+//! grid by its origin alone. The renderer lays its pallets out from the
+//! same patterns.
+
+use nalgebra::{Matrix3, Vector3};
+use serra_motion::kinematics::Position;
+
+use crate::camera_model::CameraView;
+
+/// A pallet's pot grid: places at `origin + i a + j b`, with the basis in
+/// the base frame's horizontal plane (mm, along base y and base z).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PotGrid {
+    /// The pattern's name.
+    pub name: &'static str,
+    /// First basis vector (y, z) mm.
+    pub a_mm: [f64; 2],
+    /// Second basis vector (y, z) mm.
+    pub b_mm: [f64; 2],
+}
+
+/// Square places 180 mm apart (the usual pallet).
+pub const SQUARE_180: PotGrid = PotGrid {
+    name: "square-180",
+    a_mm: [180.0, 0.0],
+    b_mm: [0.0, 180.0],
+};
+
+/// Square places 176 mm apart (the pallet for large plants).
+pub const SQUARE_176: PotGrid = PotGrid {
+    name: "square-176",
+    a_mm: [176.0, 0.0],
+    b_mm: [0.0, 176.0],
+};
+
+/// Rows 140 mm apart, places 160 mm apart along a row, every other row
+/// shifted by half a place.
+pub const OFFSET_ROWS_140_160: PotGrid = PotGrid {
+    name: "offset-rows-140x160",
+    a_mm: [140.0, 80.0],
+    b_mm: [0.0, 160.0],
+};
+
+/// The patterns the cell handles.
+pub const POT_GRIDS: [PotGrid; 3] = [SQUARE_180, SQUARE_176, OFFSET_ROWS_140_160];
+
+impl PotGrid {
+    /// The grid's basis in the image of `view` (px), for places on the
+    /// horizontal plane `x = plane_x`: the least-squares affine lattice
+    /// through the images of the places about the one under the image
+    /// centre that fall in the frame (lens distortion and perspective make
+    /// the image of a grid only nearly a lattice; at the centre alone the
+    /// basis came out 2-3 % longer than the lattice through a frame's pots).
+    /// `None` when too few places are imaged.
+    pub fn basis_px(&self, view: &CameraView, plane_x: f64) -> Option<[[f64; 2]; 2]> {
+        let i = &view.model.intrinsics;
+        let (w, h) = (f64::from(i.width), f64::from(i.height));
+        let c = view.pixel_to_plane([i.cx, i.cy], plane_x)?;
+        let mut ata = Matrix3::<f64>::zeros();
+        let (mut atu, mut atv) = (Vector3::<f64>::zeros(), Vector3::<f64>::zeros());
+        let mut n = 0;
+        for gi in -PLACES..=PLACES {
+            for gj in -PLACES..=PLACES {
+                let (fi, fj) = (f64::from(gi), f64::from(gj));
+                let d = [
+                    fi * self.a_mm[0] + fj * self.b_mm[0],
+                    fi * self.a_mm[1] + fj * self.b_mm[1],
+                ];
+                let Some(q) = view.project(&Position::new(c.x, c.y + d[0], c.z + d[1])) else {
+                    continue;
+                };
+                if !((0.0..w).contains(&q[0]) && (0.0..h).contains(&q[1])) {
+                    continue;
+                }
+                let row = Vector3::new(1.0, fi, fj);
+                ata += row * row.transpose();
+                atu += row * q[0];
+                atv += row * q[1];
+                n += 1;
+            }
+        }
+        if n < 4 {
+            return None;
+        }
+        let inv = ata.try_inverse()?;
+        let (su, sv) = (inv * atu, inv * atv);
+        Some([[su[1], sv[1]], [su[2], sv[2]]])
+    }
+}
+
+/// Places each way from the centre's that [`PotGrid::basis_px`] projects.
+const PLACES: i32 = 6;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::camera_model::CameraModel;
+    use serra_motion::RobotModel;
+
+    #[test]
+    fn a_square_grid_seen_from_above_is_a_square_of_its_pitch_in_pixels() {
+        let robot = RobotModel::nominal();
+        let cam = CameraModel::nominal();
+        let view = cam
+            .view_for_commands(&robot, [20.0, 19.0, 0.0])
+            .expect("a view");
+        let rim_x = -510.0;
+        let [a, b] = SQUARE_180.basis_px(&view, rim_x).expect("a basis");
+        // Shorter than at the centre (barrel distortion), by a few percent.
+        let px = 180.0 / view.mm_per_px(rim_x);
+        let (la, lb) = (a[0].hypot(a[1]), b[0].hypot(b[1]));
+        assert!((0.95..1.0).contains(&(la / px)), "{la} vs {px}");
+        assert!((lb / la - 1.0).abs() < 0.01, "{lb} vs {la}");
+        let cos = (a[0] * b[0] + a[1] * b[1]) / (la * lb);
+        assert!(cos.abs() < 0.01, "cos {cos}");
+    }
+}
