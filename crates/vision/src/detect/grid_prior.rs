@@ -113,6 +113,14 @@ pub(super) fn grid_through_stems(stems: &[Stem], r_frame: f64) -> Option<(Lattic
     {
         return None;
     }
+    let (n, spread) = spread_near_nodes(&grid, &pts, r_frame);
+    (n >= 3).then_some((grid, spread / r_frame))
+}
+
+/// How many of `pts` (px) lie within [`LATTICE_SNAP`] rim radii (`r_frame`
+/// px) of a node of `grid`, and the median of their distances to it (px;
+/// infinite when none do).
+fn spread_near_nodes(grid: &Lattice, pts: &[[f64; 2]], r_frame: f64) -> (usize, f64) {
     let mut near: Vec<f64> = pts
         .iter()
         .map(|p| {
@@ -121,7 +129,10 @@ pub(super) fn grid_through_stems(stems: &[Stem], r_frame: f64) -> Option<(Lattic
         })
         .filter(|d| *d <= LATTICE_SNAP * r_frame)
         .collect();
-    (near.len() >= 3).then(|| (grid, upper_median(&mut near) / r_frame))
+    match near.len() {
+        0 => (0, f64::INFINITY),
+        n => (n, upper_median(&mut near)),
+    }
 }
 
 /// A grid of a known basis (see [`Lattice::fit_to_basis`]) needs this many
@@ -169,6 +180,7 @@ pub(super) fn grid_from_bases(
     bases: &[[[f64; 2]; 2]],
     r_frame: f64,
 ) -> Option<Lattice> {
+    let pts: Vec<[f64; 2]> = stems.iter().map(|st| st.0).collect();
     let weighted: Vec<([f64; 2], f64)> = stems
         .iter()
         .map(|st| (st.0, if st.1.is_some() { RIM_WEIGHT } else { 1.0 }))
@@ -178,19 +190,7 @@ pub(super) fn grid_from_bases(
         let Some(g) = Lattice::fit_to_basis(&weighted, (*a, *b)) else {
             continue;
         };
-        let mut near: Vec<f64> = stems
-            .iter()
-            .map(|st| {
-                let q = g.nearest_node(st.0);
-                pot::dist(q[0] - st.0[0], q[1] - st.0[1])
-            })
-            .filter(|d| *d <= LATTICE_SNAP * r_frame)
-            .collect();
-        let spread = if near.is_empty() {
-            f64::INFINITY
-        } else {
-            upper_median(&mut near)
-        };
+        let (_, spread) = spread_near_nodes(&g, &pts, r_frame);
         // A finer grid lies nearer any point: its spread is judged against
         // the side of its cell.
         let cell = lattice::cross(g.a, g.b).abs().sqrt();
