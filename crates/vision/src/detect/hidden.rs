@@ -72,9 +72,16 @@ const FROM_NODE: RimTest = RimTest {
 /// rule: recall +1 / +10 / +8 plants for false plants 0 / +1 / +3 (dense
 /// pallets 0.746 -> 0.786; the new plants' stems 25 mm off on the
 /// median); at a share of 0.8, +3 / +12 / +9 for 0 / +3 / +5; at 0.97, +0
-/// / +2 / +3; radii of 0.6 and 1.0 did no better.
+/// / +2 / +3; radii of 0.6 and 1.0 did no better. The share was 0.9 until
+/// the pallets' patterns gave grids under closed canopies (2026-12-22);
+/// with them, 0.7 against 0.9: recall +4 / +11 / +13 plants on the
+/// fixtures / standard / held-out seeds and +11 / +4 on the 1280 x 960
+/// standard / held-out ones, for false plants 0 / 0 / +3 and 0 / 0 (most
+/// of the plants gained stand at the frame's edge, where the disc about a
+/// node holds the pot's rim and the bench beside it); 0.8 gained about
+/// half as many, 0.6 and 0.5 a plant or two more for as many false ones.
 const COVERED_RADIUS: f64 = 0.8;
-const COVERED_SHARE: f64 = 0.9;
+const COVERED_SHARE: f64 = 0.7;
 
 /// No plant found within this many pot radii of the rim.
 const SEPARATION: f64 = 1.3;
