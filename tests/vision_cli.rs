@@ -245,22 +245,22 @@ fn eval_refuses_a_missing_folder_and_scores_the_committed_fixtures() {
     }
     // Regression floors a little under what the committed fixtures score
     // (2026-12-22, with the pallets' patterns as the grid under closed
-    // canopies: recall 0.972, precision 0.984, centre median 6.7 mm, 2.4
-    // mm where the rim was fitted, canopy radius 3.5 %; before them 0.946,
+    // canopies: recall 0.981, precision 0.984, centre median 6.8 mm, 2.6
+    // mm where the rim was fitted, canopy radius 3.0 %; before them 0.946,
     // 0.965, 7.1 mm and 3.7 %; see docs/vision.md); the laser spot meets
     // its target.
     assert!(s["laser_err_px"]["median"].as_f64().unwrap() <= 0.5, "{s}");
-    assert!(s["recall"].as_f64().unwrap() >= 0.96, "{s}");
+    assert!(s["recall"].as_f64().unwrap() >= 0.97, "{s}");
     // Flowers counted within one of the truth on the median (1 measured),
-    // exactly on 46.4 % of the plants (40.4 % before one flower's blob was
+    // exactly on 46.7 % of the plants (40.4 % before one flower's blob was
     // capped, see `measure::FLOWER_RADIUS_MAX`).
     assert!(
         s["flower_count_abs_err"]["median"].as_f64().unwrap() <= 2.0,
         "{s}"
     );
     assert!(s["flower_count_exact"].as_f64().unwrap() >= 0.44, "{s}");
-    // Free directions scored against the truth's rim cover (70.6 % of 279
-    // in free sectors, 72.1 % of the free runs found, measured).
+    // Free directions scored against the truth's rim cover (71.3 % of 275
+    // in free sectors, 72.5 % of the free runs found, measured).
     let free = &s["free_directions"];
     assert!(free["reported"].as_u64().unwrap() >= 200, "{s}");
     assert!(

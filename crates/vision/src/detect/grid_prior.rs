@@ -153,17 +153,22 @@ pub(super) fn off_node(grid: &Lattice, c: [f64; 2]) -> bool {
     pot::dist(q[0] - c[0], q[1] - c[1]) > RIM_OFF_NODE * grid.pitch()
 }
 
-/// A rim-fitted stem counts this many times a canopy-placed one in the
-/// vote for a known basis's origin (its stem is 1-3 px off where it is
-/// right, a placed one about a fifth of a pitch).
-const RIM_WEIGHT: f64 = 3.0;
-
 /// The pot grid of the frame from the known bases of the pallets' grids
-/// (`bases`, px; see [`crate::pallet`]) through all the `stems`, when the
-/// rims are too few for a grid of their own: of the bases, the one with
-/// the most stems on it (then the closest, against the side of its cell),
-/// when it holds [`BASIS_GRID_MIN_INLIERS`] of them and
-/// [`BASIS_GRID_MIN_SHARE`] of all.
+/// (`bases`, px; see [`crate::pallet`]) through all the `stems`, rim-fitted
+/// or placed: of the bases, the one with the most stems on it (then the
+/// closest, against the side of its cell), when it holds
+/// [`BASIS_GRID_MIN_INLIERS`] of them and [`BASIS_GRID_MIN_SHARE`] of all.
+///
+/// Where the camera gives the patterns this grid comes first, before the
+/// lattice fitted to the rims alone: that one, free in shape, can take a
+/// wrong lattice (on a held-out mixed pallet, one at 60 degrees through six
+/// rims of a square grid, nodes 100 px off across the frame). First only
+/// where the rims fit no grid (2026-12-22, b871eb6), against first
+/// everywhere, on the fixtures / five standard / five held-out seeds /
+/// three 1280 x 960 standard / three held-out ones: misses and false plants
+/// 14 / 31 / 59 / 30 / 18 -> 11 / 19 / 54 / 27 / 16. Counting a
+/// rim-fitted stem as three placed ones in the vote (they are 1-3 px off
+/// where right) did worse: 16 / 24 / 54 / 25 / 16; as ten, worse still.
 ///
 /// The basis is taken as the camera gives it, not rescaled to the stems:
 /// through the pallet's pattern over the whole frame it is within 0-2 % of
@@ -181,13 +186,9 @@ pub(super) fn grid_from_bases(
     r_frame: f64,
 ) -> Option<Lattice> {
     let pts: Vec<[f64; 2]> = stems.iter().map(|st| st.0).collect();
-    let weighted: Vec<([f64; 2], f64)> = stems
-        .iter()
-        .map(|st| (st.0, if st.1.is_some() { RIM_WEIGHT } else { 1.0 }))
-        .collect();
     let mut best: Option<((usize, f64), Lattice)> = None;
     for [a, b] in bases {
-        let Some(g) = Lattice::fit_to_basis(&weighted, (*a, *b)) else {
+        let Some(g) = Lattice::fit_to_basis(&pts, (*a, *b)) else {
             continue;
         };
         let (_, spread) = spread_near_nodes(&g, &pts, r_frame);

@@ -83,6 +83,16 @@ const FROM_NODE: RimTest = RimTest {
 const COVERED_RADIUS: f64 = 0.8;
 const COVERED_SHARE: f64 = 0.7;
 
+/// Nodes up to this many pot radii outside the frame are searched too: a
+/// pot whose centre is just inside the frame may have its node, off by the
+/// grid's own error, just outside. Against nodes in the frame only, on the
+/// fixtures / five standard / five held-out seeds / three 1280 x 960
+/// standard / three held-out ones: recall +0 / +4 / +4 / +5 / +3 plants for
+/// false plants 0 / +1 / +2 / 0 / +1 (0.6 found the same). Only where the
+/// camera gives the pallets' patterns: without a scale, on the probe's
+/// readings of four fixtures, precision fell 0.97 -> 0.59.
+const NODE_MARGIN: f64 = 0.3;
+
 /// No plant found within this many pot radii of the rim.
 const SEPARATION: f64 = 1.3;
 /// How far (pot radii) a hidden plant's canopy may reach from its stem.
@@ -121,7 +131,14 @@ pub fn under_canopy(
         circles.iter().map(|&c| (c, &FROM_CIRCLE)).collect();
     if let Some(grid) = grid {
         let [fw, fh] = f.edges.frame_size;
-        for q in grid.nodes_in(fw, fh) {
+        let s = 0.5 * (f.scale.0 + f.scale.1);
+        // Only for the grids the camera's pallet patterns make sure.
+        let margin = if f.params.pot_grid_bases_px.is_empty() {
+            0.0
+        } else {
+            NODE_MARGIN * f.r * s
+        };
+        for q in grid.nodes_within(fw, fh, margin) {
             let (x, y) = measure::full_to_work(f.scale, q);
             candidates.push(((x, y, f.r), &FROM_NODE));
         }

@@ -128,7 +128,15 @@ impl Lattice {
 
     /// The nodes inside a `width` x `height` px frame.
     pub fn nodes_in(&self, width: f64, height: f64) -> Vec<[f64; 2]> {
-        let corners = [[0.0, 0.0], [width, 0.0], [0.0, height], [width, height]];
+        self.nodes_within(width, height, 0.0)
+    }
+
+    /// The nodes inside a `width` x `height` px frame or less than
+    /// `margin` px outside it.
+    pub fn nodes_within(&self, width: f64, height: f64, margin: f64) -> Vec<[f64; 2]> {
+        let (lo_u, hi_u) = (-margin, width + margin);
+        let (lo_v, hi_v) = (-margin, height + margin);
+        let corners = [[lo_u, lo_v], [hi_u, lo_v], [lo_u, hi_v], [hi_u, hi_v]];
         let Some(fs) = corners
             .iter()
             .map(|&c| self.coords(c))
@@ -159,7 +167,7 @@ impl Lattice {
             let mut j = j0;
             while j <= j1 {
                 let q = self.node(i, j);
-                if (0.0..width).contains(&q[0]) && (0.0..height).contains(&q[1]) {
+                if (lo_u..hi_u).contains(&q[0]) && (lo_v..hi_v).contains(&q[1]) {
                     out.push(q);
                 }
                 j += 1.0;
@@ -295,18 +303,14 @@ impl Lattice {
 
     /// The lattice of a known basis `(a, b)` (px, from the pallet's pot
     /// grid in millimetres and the camera, see [`crate::pallet`]) best
-    /// supported by `points` (px, each with a weight): every point proposes
-    /// the origin, moved by the mean offset of the points within
-    /// [`GATHER_TOL`] of a node; the weights of those points score it, and
-    /// the best is moved so once more. `inliers` counts the points within
-    /// [`GATHER_TOL`] of a node of the result (a known basis has no freedom
-    /// for a chance fit to use: the tolerance of the refinement, not the
-    /// tighter one of [`Lattice::fit`]); `None` for a degenerate basis or
-    /// no points.
-    pub fn fit_to_basis(
-        points: &[([f64; 2], f64)],
-        (a, b): ([f64; 2], [f64; 2]),
-    ) -> Option<Lattice> {
+    /// supported by `pts` (px): every point proposes the origin, moved by
+    /// the mean offset of the points within [`GATHER_TOL`] of a node; the
+    /// count of those points scores it, and the best is moved so once more.
+    /// `inliers` counts the points within [`GATHER_TOL`] of a node of the
+    /// result (a known basis has no freedom for a chance fit to use: the
+    /// tolerance of the refinement, not the tighter one of
+    /// [`Lattice::fit`]); `None` for a degenerate basis or no points.
+    pub fn fit_to_basis(pts: &[[f64; 2]], (a, b): ([f64; 2], [f64; 2])) -> Option<Lattice> {
         let prior = Lattice {
             origin: [0.0, 0.0],
             a,
@@ -322,27 +326,19 @@ impl Lattice {
         {
             return None;
         }
-        let pts: Vec<[f64; 2]> = points.iter().map(|s| s.0).collect();
-        let support = |l: &Lattice| -> f64 {
-            l.within(&pts, GATHER_TOL)
-                .iter()
-                .zip(points)
-                .filter(|(k, _)| k.is_some())
-                .map(|(_, s)| s.1)
-                .sum()
-        };
-        let mut best: Option<(f64, Lattice)> = None;
-        for &(o, _) in points.iter().filter(|s| finite(s.0) && s.1 > 0.0) {
+        let support = |l: &Lattice| l.within(pts, GATHER_TOL).iter().flatten().count();
+        let mut best: Option<(usize, Lattice)> = None;
+        for &o in pts.iter().filter(|p| finite(**p)) {
             let cand = Lattice { origin: o, ..prior };
-            let cand = cand.refine_origin(&pts).unwrap_or(cand);
+            let cand = cand.refine_origin(pts).unwrap_or(cand);
             let score = support(&cand);
             if best.is_none_or(|(s, _)| score > s) {
                 best = Some((score, cand));
             }
         }
         let (_, lat) = best?;
-        let lat = lat.refine_origin(&pts).unwrap_or(lat);
-        let inliers = lat.within(&pts, GATHER_TOL).iter().flatten().count();
+        let lat = lat.refine_origin(pts).unwrap_or(lat);
+        let inliers = support(&lat);
         Some(Lattice { inliers, ..lat })
     }
 
@@ -480,13 +476,13 @@ mod tests {
             [-6.0, -26.0],
             [15.0, 18.0],
         ];
-        let mut pts: Vec<([f64; 2], f64)> = [0, 2, 3, 5, 6, 9, 11]
+        let mut pts: Vec<[f64; 2]> = [0, 2, 3, 5, 6, 9, 11]
             .iter()
             .zip(offs)
-            .map(|(&k, o)| ([nodes[k][0] + o[0], nodes[k][1] + o[1]], 1.0))
+            .map(|(&k, o)| [nodes[k][0] + o[0], nodes[k][1] + o[1]])
             .collect();
         let half = [0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1])];
-        pts.push(([nodes[5][0] + half[0], nodes[5][1] + half[1]], 1.0));
+        pts.push([nodes[5][0] + half[0], nodes[5][1] + half[1]]);
         let lat = Lattice::fit_to_basis(&pts, (a, b)).expect("a lattice");
         assert_eq!(lat.inliers, 7);
         // The stems' mean error, not any one stem's: every node, seen or
@@ -509,13 +505,12 @@ mod tests {
         fn any_points_fit_a_known_basis_or_none(
             pts in proptest::collection::vec(
                 (prop_oneof![-2000.0f64..2000.0, Just(f64::NAN), Just(0.0)],
-                 prop_oneof![-2000.0f64..2000.0, Just(f64::INFINITY), Just(0.0)],
-                 prop_oneof![0.0f64..4.0, Just(f64::NAN)]),
+                 prop_oneof![-2000.0f64..2000.0, Just(f64::INFINITY), Just(0.0)]),
                 0..14),
             a in (prop_oneof![-300.0f64..300.0, Just(f64::NAN)], -300.0f64..300.0),
             b in (-300.0f64..300.0, -300.0f64..300.0),
         ) {
-            let points: Vec<([f64; 2], f64)> = pts.iter().map(|&(u, v, w)| ([u, v], w)).collect();
+            let points: Vec<[f64; 2]> = pts.iter().map(|&(u, v)| [u, v]).collect();
             if let Some(lat) = Lattice::fit_to_basis(&points, ([a.0, a.1], [b.0, b.1])) {
                 prop_assert!(lat.origin[0].is_finite() && lat.origin[1].is_finite());
                 prop_assert!(lat.inliers <= points.len());

@@ -217,20 +217,22 @@ pub fn measure_all(
             }
         });
     }
-    // Without rims enough for a grid (closed canopies), the grid through
-    // the stems themselves, where it explains them closely; one that
-    // explains them less closely still shows where to look for hidden
+    // The grid: a pallet's pattern through all the stems where the camera
+    // gives the patterns (see `grid_from_bases`), else the lattice of the
+    // rims; without rims enough for that (closed canopies), the grid
+    // through the stems themselves, where it explains them closely; one
+    // that explains them less closely still shows where to look for hidden
     // plants.
-    let from_rims = grid.is_some();
-    let (grid, search_grid) =
-        match grid.or_else(|| grid_from_bases(&stems, &p.pot_grid_bases_px, r_frame)) {
-            Some(g) => (Some(g), None),
-            None => {
-                let through = grid_through_stems(&stems, r_frame);
-                let within = |max: f64| through.filter(|t| t.1 <= max).map(|t| t.0);
-                (within(STEM_GRID_SPREAD_MAX), within(SEARCH_GRID_SPREAD_MAX))
-            }
-        };
+    let pattern = grid_from_bases(&stems, &p.pot_grid_bases_px, r_frame);
+    let from_rims = pattern.is_none() && grid.is_some();
+    let (grid, search_grid) = match pattern.or(grid) {
+        Some(g) => (Some(g), None),
+        None => {
+            let through = grid_through_stems(&stems, r_frame);
+            let within = |max: f64| through.filter(|t| t.1 <= max).map(|t| t.0);
+            (within(STEM_GRID_SPREAD_MAX), within(SEARCH_GRID_SPREAD_MAX))
+        }
+    };
     // The canopy-placed stems move to the grid's nodes, unless the grid
     // disagrees with them as a whole (see `grid_agrees`).
     let fitted = grid.is_some();
