@@ -548,7 +548,7 @@ impl Detector {
             edges,
             &masks,
             &seg,
-            &circles,
+            (&circles, &self.small),
             r_work,
             (sx, sy),
             &self.params,

@@ -83,6 +83,19 @@ const FROM_NODE: RimTest = RimTest {
 const COVERED_RADIUS: f64 = 0.8;
 const COVERED_SHARE: f64 = 0.7;
 
+/// A grid node with no rim is a plant too when at least [`PLANTED_CANOPY`]
+/// of that disc is canopy and [`PLANTED_SHARE`] canopy or soil: a pot's
+/// middle under a few leaves, its rim hidden by them (the canopy covers
+/// too little of the disc for [`COVERED_SHARE`]). An empty pot shows soil
+/// but hardly any canopy; the bench between pots is no soil. Against no
+/// such rule, on the fixtures / five standard / five held-out seeds / three
+/// 1280 x 960 standard / three held-out ones: recall +0 / +2 / +2 / +1 /
+/// +3 plants for false plants 0 / 0 / +1 / 0 / 0 (canopy 0.4 and 0.85
+/// canopy or soil: +2 on the standard seeds alone; 0.2 and 0.7: +10 for
+/// +2).
+const PLANTED_CANOPY: f64 = 0.3;
+const PLANTED_SHARE: f64 = 0.75;
+
 /// Nodes up to this many pot radii outside the frame are searched too: a
 /// pot whose centre is just inside the frame may have its node, off by the
 /// grid's own error, just outside. Against nodes in the frame only, on the
@@ -102,6 +115,8 @@ pub const REACH: f64 = 2.2;
 pub struct Frame<'a> {
     /// The frame's rim edges.
     pub edges: &'a pot::RimEdges,
+    /// The frame at working resolution (BGR).
+    pub small: &'a opencv::core::Mat,
     /// The masks at working resolution.
     pub masks: &'a Masks,
     /// The canopy without its thin parts (see [`extent::is_green_rim`]).
@@ -185,6 +200,7 @@ fn search(
 ) -> Result<Found, DetectError> {
     let m = f.masks;
     let canopy = m.canopy.data_bytes()?;
+    let small = f.small.data_bytes()?;
     let (w, h) = (m.canopy.cols() as usize, m.canopy.rows() as usize);
     let (sx, sy) = f.scale;
     let s = 0.5 * (sx + sy);
@@ -199,7 +215,13 @@ fn search(
         if near(full, found, SEPARATION * f.r * s) {
             continue;
         }
-        let node_covered = t.is_node && covered((cx, cy), COVERED_RADIUS * cr) >= COVERED_SHARE;
+        let disc = covered((cx, cy), COVERED_RADIUS * cr);
+        let planted = t.is_node
+            && disc >= PLANTED_CANOPY
+            && pot::disc_share(w, h, (cx, cy), COVERED_RADIUS * cr, |i| {
+                canopy[i] != 0 || pot::is_soil(small, i)
+            }) >= PLANTED_SHARE;
+        let node_covered = t.is_node && (disc >= COVERED_SHARE || planted);
         let passed =
             pot::fit_rim(f.edges, Some(m), full, f.r * s, (sx, sy), t.octants)?.filter(|rim| {
                 let mid = measure::full_to_work(f.scale, rim.center);
@@ -326,6 +348,7 @@ mod tests {
     /// `measure_all` opens it) and the rim edges of `img`.
     struct Parts {
         params: DetectParams,
+        small: opencv::core::Mat,
         masks: Masks,
         thick: Vec<u8>,
         edges: pot::RimEdges,
@@ -352,6 +375,7 @@ mod tests {
             .to_vec();
             Parts {
                 params,
+                small: img.clone(),
                 masks,
                 thick,
                 edges,
@@ -362,6 +386,7 @@ mod tests {
         fn frame(&self, pp: [f64; 2]) -> Frame<'_> {
             Frame {
                 edges: &self.edges,
+                small: &self.small,
                 masks: &self.masks,
                 thick_canopy: &self.thick,
                 r: 40.0,
@@ -434,5 +459,80 @@ mod tests {
         assert!(under_canopy(&f, &[], Some(&grid), &both)
             .unwrap()
             .is_empty());
+    }
+
+    #[test]
+    fn a_grid_node_of_soil_and_leaves_is_a_plant_and_bare_soil_is_not() {
+        // A plant found at (150, 150); at the next node a patch of soil
+        // with no rim to fit (smaller than the pots' rims, its edge blurred
+        // into the bench), with or without three leaves over part of it.
+        use opencv::core::{Point, Scalar, Size};
+        use opencv::imgproc;
+        let draw = |leaves: bool| {
+            let found = plant((150, 150), 40, 95, 11, 0.3);
+            let mut img = frame(420, 300, &[found], &[]).unwrap();
+            let soil = Scalar::new(30.0, 50.0, 75.0, 0.0);
+            imgproc::circle(
+                &mut img,
+                Point::new(262, 150),
+                27,
+                soil,
+                -1,
+                imgproc::LINE_8,
+                0,
+            )
+            .unwrap();
+            let mut out = opencv::core::Mat::default();
+            imgproc::gaussian_blur(&img, &mut out, Size::new(9, 9), 3.0, 3.0, 0).unwrap();
+            if leaves {
+                for a in [0.2f64, 2.3, 4.4] {
+                    let c =
+                        Point::new(262 + (a.cos() * 16.0) as i32, 150 + (a.sin() * 16.0) as i32);
+                    let green = Scalar::new(40.0, 135.0, 50.0, 0.0);
+                    imgproc::ellipse(
+                        &mut out,
+                        c,
+                        Size::new(17, 8),
+                        a.to_degrees(),
+                        0.0,
+                        360.0,
+                        green,
+                        -1,
+                        imgproc::LINE_8,
+                        0,
+                    )
+                    .unwrap();
+                }
+            }
+            out
+        };
+        let grid = Lattice {
+            origin: [150.0, 150.0],
+            a: [112.0, 0.0],
+            b: [0.0, 112.0],
+            inliers: 5,
+        };
+        let parts = Parts::of(&draw(true));
+        let m = &parts.masks;
+        let (w, h) = (m.canopy.cols() as usize, m.canopy.rows() as usize);
+        let canopy = m.canopy.data_bytes().unwrap();
+        let share = pot::disc_share(w, h, (262.0, 150.0), COVERED_RADIUS * 40.0, |i| {
+            canopy[i] != 0
+        });
+        // Under the covered share (the rule before), over the planted one.
+        assert!(
+            (PLANTED_CANOPY..COVERED_SHARE).contains(&share),
+            "canopy share {share}"
+        );
+        let f = parts.frame([209.5, 149.5]);
+        let got = under_canopy(&f, &[], Some(&grid), &[[150.0, 150.0]]).unwrap();
+        assert_eq!(got.len(), 1, "{got:?}");
+        assert_eq!(got[0].center_px, [262.0, 150.0]);
+        assert!(got[0].pot_radius_px.is_none(), "{got:?}");
+        // The same soil without its leaves: an empty pot, no plant.
+        let parts = Parts::of(&draw(false));
+        let f = parts.frame([209.5, 149.5]);
+        let got = under_canopy(&f, &[], Some(&grid), &[[150.0, 150.0]]).unwrap();
+        assert!(got.is_empty(), "{got:?}");
     }
 }

@@ -58,7 +58,8 @@ impl Acc {
 }
 
 /// Measure every seeded region, then add the plants under a neighbour's
-/// canopy found from the rim candidates `circles` (see [`hidden`]). `r` is
+/// canopy found from the rim candidates `circles` (see [`hidden`]) in the
+/// working-resolution frame `small`. `r` is
 /// the pot radius (working px) and `(sx, sy)` the per-axis
 /// working-to-full scales. Also the pot grid the stems were placed on,
 /// when one was fitted (full-res px, pixel centres at integers).
@@ -66,7 +67,7 @@ pub fn measure_all(
     edges: &pot::RimEdges,
     m: &Masks,
     seg: &Segmentation,
-    circles: &[(f64, f64, f64)],
+    (circles, small): (&[(f64, f64, f64)], &Mat),
     r: f64,
     (sx, sy): (f64, f64),
     p: &DetectParams,
@@ -333,6 +334,7 @@ pub fn measure_all(
     // Plants whose region went to a neighbour, found by their rim.
     let frame = hidden::Frame {
         edges,
+        small,
         masks: m,
         thick_canopy: thick,
         r,

@@ -996,7 +996,7 @@ pub(crate) fn disc_share(
 
 /// Whether the BGR pixel `i` of `data` is soil-coloured (brown: R > G > B,
 /// R - B > 12).
-fn is_soil(data: &[u8], i: usize) -> bool {
+pub(super) fn is_soil(data: &[u8], i: usize) -> bool {
     let (b, g, r) = (
         i32::from(data[3 * i]),
         i32::from(data[3 * i + 1]),
