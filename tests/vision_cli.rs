@@ -280,6 +280,56 @@ fn eval_refuses_a_missing_folder_and_scores_the_committed_fixtures() {
 }
 
 #[test]
+fn the_pallet_patterns_find_plants_under_closed_canopies_and_bad_ones_are_refused() {
+    // A pattern that is none of the forms, or a spacing that is no
+    // spacing: exit 2, the pattern named, before any image is read.
+    let img = root().join("fixtures/images/img_0000.jpg");
+    for (bad, says) in [
+        ("hexagonal", "\"hexagonal\""),
+        ("square:5", "outside 20-2000 mm"),
+        ("rows:140", "\"rows:140\""),
+    ] {
+        let out = serra(&["detect", img.to_str().unwrap(), "--json", "--pallet", bad]);
+        assert_eq!(out.status.code(), Some(2), "{bad}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            err.contains("--pallet") && err.contains(says),
+            "{bad}: {err}"
+        );
+        assert!(out.stdout.is_empty(), "{bad}");
+    }
+    let fixtures = root().join("fixtures/images");
+    if !fixtures.is_dir() {
+        eprintln!(
+            "skipping the pattern evaluation: {} is absent",
+            fixtures.display()
+        );
+        return;
+    }
+    // Without the patterns the grid comes from the rims alone, as before
+    // them (2026-12-22: recall 0.946 and precision 0.965 without, 0.981
+    // and 0.984 with the cell's three; the dense pallets 0.825 -> 0.982).
+    let with = eval_summary(&fixtures, &[]);
+    let without = eval_summary(&fixtures, &["--pallet", "none"]);
+    let recall = |s: &serde_json::Value| s["recall"].as_f64().unwrap();
+    let precision = |s: &serde_json::Value| s["precision"].as_f64().unwrap();
+    assert!(
+        recall(&with) >= recall(&without) + 0.02,
+        "{with} / {without}"
+    );
+    assert!(
+        precision(&with) >= precision(&without) + 0.01,
+        "{with} / {without}"
+    );
+    // The pattern of the pallets at hand alone does as well.
+    let square = eval_summary(
+        &fixtures,
+        &["--pallet", "square-176", "--pallet", "square:180"],
+    );
+    assert!(recall(&square) >= recall(&with) - 0.01, "{square} / {with}");
+}
+
+#[test]
 fn eval_relights_the_fixtures_and_refuses_a_bad_relighting_by_name() {
     let fixtures = root().join("fixtures/images");
     let out = serra(&[

@@ -12,6 +12,7 @@ use super::input_error;
 use super::vision::{expand_images, parse_pose, progress, BaseMapper, DEFAULT_RIM_X};
 use serra_motion::RobotModel;
 use serra_vision::camera_model::CameraModel;
+use serra_vision::pallet::PotGrid;
 
 /// Arguments of `serra detect`.
 #[derive(clap::Args)]
@@ -45,6 +46,9 @@ pub struct Args {
     /// Base-frame height (x, mm) of the pot rims for `center_mm`.
     #[arg(long, default_value_t = DEFAULT_RIM_X, allow_negative_numbers = true)]
     pub rim_x: f64,
+    /// Pallet pot patterns (see `PALLET_HELP`).
+    #[arg(long = "pallet", value_name = "PATTERN", help = PALLET_HELP)]
+    pub pallets: Vec<String>,
     /// Worker threads over images.
     #[arg(long, default_value_t = 2)]
     pub threads: usize,
@@ -129,7 +133,15 @@ pub struct Geometry {
     pub pot_diameter_mm: f64,
     /// The rim plane (base-frame x, mm).
     pub rim_x: f64,
+    /// The pallets' pot patterns (see `serra_vision::pallet`).
+    pub patterns: Vec<PotGrid>,
 }
+
+/// What `--pallet` takes (the same text in every command that has it).
+pub const PALLET_HELP: &str = "A pallet pot pattern the cell handles: square-180, square-176, \
+    offset-rows-140x160, square:PITCH_MM, rows:ROW_MMxPLACE_MM, or none; repeat for several \
+    (default: the three named). With a camera and a pose, the pattern gives the pot grid where \
+    leaves hide the rims";
 
 impl Geometry {
     /// From the shared flags.
@@ -138,7 +150,7 @@ impl Geometry {
         robot: Option<&Path>,
         pose: Option<&str>,
         pot_diameter_mm: Option<f64>,
-        rim_x: f64,
+        (rim_x, pallets): (f64, &[String]),
     ) -> anyhow::Result<Self> {
         let camera = camera.map(super::vision::load_camera).transpose()?;
         let robot = match robot {
@@ -149,12 +161,15 @@ impl Geometry {
         if !rim_x.is_finite() {
             return Err(input_error("--rim-x must be a number of mm"));
         }
+        let patterns =
+            PotGrid::parse_all(pallets).map_err(|e| input_error(format!("--pallet: {e}")))?;
         Ok(Self {
             camera,
             robot,
             pose,
             pot_diameter_mm: pot_diameter_mm.unwrap_or(DEFAULT_POT_DIAMETER_MM),
             rim_x,
+            patterns,
         })
     }
 }
@@ -190,7 +205,7 @@ pub fn image_params(
     if let Some(m) = &mapper {
         // The beam from below the bench to well above the canopies.
         p.laser_beam_px = m.beam_segment(geo.rim_x - 150.0, geo.rim_x + 300.0);
-        m.apply_parallax(&mut p);
+        m.apply_view(&mut p, &geo.patterns);
     }
     Ok((p, mapper))
 }
@@ -349,7 +364,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         args.robot.as_deref(),
         args.pose.as_deref(),
         args.pot_diameter_mm,
-        args.rim_x,
+        (args.rim_x, &args.pallets),
     )?;
     if let Some(dir) = &args.overlay {
         std::fs::create_dir_all(dir)

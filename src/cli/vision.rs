@@ -192,9 +192,14 @@ impl BaseMapper {
         (s.is_finite() && s > 0.0).then(|| mm / s)
     }
 
-    /// Set the detector's parallax prior and centre from this view.
-    pub fn apply_parallax(&self, p: &mut serra_vision::detect::DetectParams) {
-        serra_vision::detect::parallax::apply_view(p, &self.view, self.rim_x);
+    /// Set the detector's parallax prior and centre from this view, and
+    /// the image bases of the pallets' `patterns`.
+    pub fn apply_view(
+        &self,
+        p: &mut serra_vision::detect::DetectParams,
+        patterns: &[serra_vision::pallet::PotGrid],
+    ) {
+        serra_vision::detect::parallax::apply_view(p, &self.view, self.rim_x, patterns);
     }
 
     /// The image of the laser beam between the planes `x_lo` and `x_hi`

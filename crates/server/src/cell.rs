@@ -284,7 +284,12 @@ fn run_with(
             .view_for_commands(&job.robot, reached)
             .map_err(|e| JobError::Config(format!("camera pose at survey frame {index}: {e}")))?;
         let mut params = job.detect.clone();
-        serra_vision::detect::parallax::apply_view(&mut params, &view, job.merge.rim_x);
+        serra_vision::detect::parallax::apply_view(
+            &mut params,
+            &view,
+            job.merge.rim_x,
+            &serra_vision::pallet::POT_GRIDS,
+        );
         if params.pot_radius_px.is_none() {
             let mm_per_px = view.mm_per_px(job.merge.rim_x);
             if mm_per_px.is_finite() && mm_per_px > 0.0 {

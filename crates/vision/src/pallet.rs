@@ -48,10 +48,112 @@ pub const OFFSET_ROWS_140_160: PotGrid = PotGrid {
     b_mm: [0.0, 160.0],
 };
 
-/// The patterns the cell handles.
+/// The patterns the cell handles unless told otherwise.
 pub const POT_GRIDS: [PotGrid; 3] = [SQUARE_180, SQUARE_176, OFFSET_ROWS_140_160];
 
+/// A pallet pattern that cannot be read.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PalletError {
+    /// Neither a known name nor a pattern.
+    #[error(
+        "pallet pattern {0:?}: expected one of square-180, square-176, offset-rows-140x160, \
+         square:PITCH_MM, rows:ROW_MMxPLACE_MM or none"
+    )]
+    Unknown(String),
+    /// A pattern with a spacing that is no spacing.
+    #[error("pallet pattern {spec:?}: {reason}")]
+    Spacing {
+        /// The pattern as given.
+        spec: String,
+        /// What is wrong.
+        reason: String,
+    },
+}
+
+/// Spacings a pallet pattern may have (mm): from pots touching at 20 mm to
+/// two metres.
+const SPACING_MM: std::ops::RangeInclusive<f64> = 20.0..=2000.0;
+
 impl PotGrid {
+    /// A square pattern of places `pitch` mm apart.
+    pub fn square(pitch: f64) -> Self {
+        PotGrid {
+            name: "square",
+            a_mm: [pitch, 0.0],
+            b_mm: [0.0, pitch],
+        }
+    }
+
+    /// Rows `row` mm apart, places `place` mm apart along a row, every
+    /// other row shifted by half a place.
+    pub fn offset_rows(row: f64, place: f64) -> Self {
+        PotGrid {
+            name: "offset-rows",
+            a_mm: [row, 0.5 * place],
+            b_mm: [0.0, place],
+        }
+    }
+
+    /// The patterns named by `specs` (see [`PalletError::Unknown`] for the
+    /// forms): the cell's usual ones ([`POT_GRIDS`]) when `specs` is empty,
+    /// none for `none`.
+    pub fn parse_all(specs: &[String]) -> Result<Vec<PotGrid>, PalletError> {
+        if specs.is_empty() {
+            return Ok(POT_GRIDS.to_vec());
+        }
+        let mut out = Vec::new();
+        for spec in specs {
+            let t = spec.trim();
+            if t == "none" {
+                if specs.len() > 1 {
+                    return Err(PalletError::Spacing {
+                        spec: spec.clone(),
+                        reason: "none cannot be given with other patterns".into(),
+                    });
+                }
+                return Ok(Vec::new());
+            }
+            out.push(Self::parse(t).map_err(|e| match e {
+                PalletError::Unknown(_) => PalletError::Unknown(spec.clone()),
+                other => other,
+            })?);
+        }
+        Ok(out)
+    }
+
+    fn parse(t: &str) -> Result<PotGrid, PalletError> {
+        if let Some(g) = POT_GRIDS.iter().find(|g| g.name == t) {
+            return Ok(*g);
+        }
+        let spacing = |v: &str| -> Result<f64, PalletError> {
+            let x: f64 = v.trim().parse().map_err(|_| PalletError::Spacing {
+                spec: t.to_string(),
+                reason: format!("{v:?} is not a number of millimetres"),
+            })?;
+            if !SPACING_MM.contains(&x) {
+                return Err(PalletError::Spacing {
+                    spec: t.to_string(),
+                    reason: format!(
+                        "{x} mm is outside {}-{} mm",
+                        SPACING_MM.start(),
+                        SPACING_MM.end()
+                    ),
+                });
+            }
+            Ok(x)
+        };
+        if let Some(p) = t.strip_prefix("square:") {
+            return Ok(PotGrid::square(spacing(p)?));
+        }
+        if let Some(rp) = t.strip_prefix("rows:") {
+            let (r, p) = rp
+                .split_once('x')
+                .ok_or_else(|| PalletError::Unknown(t.to_string()))?;
+            return Ok(PotGrid::offset_rows(spacing(r)?, spacing(p)?));
+        }
+        Err(PalletError::Unknown(t.to_string()))
+    }
+
     /// The grid's basis in the image of `view` (px), for places on the
     /// horizontal plane `x = plane_x`: the least-squares affine lattice
     /// through the images of the places about the one under the image
@@ -103,6 +205,30 @@ mod tests {
     use super::*;
     use crate::camera_model::CameraModel;
     use serra_motion::RobotModel;
+
+    #[test]
+    fn patterns_are_read_by_name_and_by_spacing_and_bad_ones_are_named() {
+        assert_eq!(PotGrid::parse_all(&[]).unwrap(), POT_GRIDS.to_vec());
+        let s = |v: &[&str]| v.iter().map(|x| x.to_string()).collect::<Vec<_>>();
+        assert!(PotGrid::parse_all(&s(&["none"])).unwrap().is_empty());
+        let got = PotGrid::parse_all(&s(&["square-176", "square:200", "rows:140x160"])).unwrap();
+        assert_eq!(got[0], SQUARE_176);
+        assert_eq!(got[1].a_mm, [200.0, 0.0]);
+        assert_eq!(got[2].a_mm, OFFSET_ROWS_140_160.a_mm);
+        assert_eq!(got[2].b_mm, OFFSET_ROWS_140_160.b_mm);
+        for bad in [
+            "hexagonal",
+            "square:",
+            "square:abc",
+            "square:5",
+            "rows:140",
+            "rows:140xNaN",
+        ] {
+            let e = PotGrid::parse_all(&s(&[bad])).unwrap_err().to_string();
+            assert!(e.contains(bad), "{bad}: {e}");
+        }
+        assert!(PotGrid::parse_all(&s(&["none", "square-180"])).is_err());
+    }
 
     #[test]
     fn a_square_grid_seen_from_above_is_a_square_of_its_pitch_in_pixels() {

@@ -33,6 +33,9 @@ pub struct EvalArgs {
     /// several comma-separated.
     #[arg(long, value_name = "SPEC")]
     pub relight: Option<String>,
+    /// Pallet pot patterns (see `PALLET_HELP`).
+    #[arg(long = "pallet", value_name = "PATTERN", help = crate::cli::detect::PALLET_HELP)]
+    pub pallets: Vec<String>,
 }
 
 fn fmt_stats(s: &Stats, unit: &str) -> String {
@@ -50,6 +53,8 @@ pub fn run(a: EvalArgs) -> anyhow::Result<ExitCode> {
             a.fixtures.display()
         )));
     }
+    let patterns = serra_vision::pallet::PotGrid::parse_all(&a.pallets)
+        .map_err(|e| input_error(format!("--pallet: {e}")))?;
     let relight = a
         .relight
         .as_deref()
@@ -109,7 +114,7 @@ pub fn run(a: EvalArgs) -> anyhow::Result<ExitCode> {
         if let Ok(m) = BaseMapper::new(&gt.camera, &robot, gt.pose.commands, size, rim_x) {
             p.pot_radius_px = m.pixels_for_mm(0.5 * a.pot_diameter_mm);
             p.laser_beam_px = m.beam_segment(gt.bench_x - 40.0, gt.bench_x + 400.0);
-            m.apply_parallax(&mut p);
+            m.apply_view(&mut p, &patterns);
         }
         let mut det = Detector::new(p).map_err(|e| input_error(e.to_string()))?;
         let d = match det.detect_with_reference(&frame, off.as_ref()) {

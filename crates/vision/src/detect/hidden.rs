@@ -80,11 +80,17 @@ const FROM_NODE: RimTest = RimTest {
 /// of the plants gained stand at the frame's edge, where the disc about a
 /// node holds the pot's rim and the bench beside it); 0.8 gained about
 /// half as many, 0.6 and 0.5 a plant or two more for as many false ones.
+/// Without the patterns (no camera: `--pallet none`, the real photos)
+/// grids are fitted freely and the share stays at 0.9
+/// ([`COVERED_SHARE_FREE`]): at 0.7, with the planted rule below, the
+/// fixtures' precision fell 0.965 -> 0.959 there.
 const COVERED_RADIUS: f64 = 0.8;
 const COVERED_SHARE: f64 = 0.7;
+const COVERED_SHARE_FREE: f64 = 0.9;
 
-/// A grid node with no rim is a plant too when at least [`PLANTED_CANOPY`]
-/// of that disc is canopy and [`PLANTED_SHARE`] canopy or soil: a pot's
+/// A node of a grid from the pallets' patterns with no rim is a plant too
+/// when at least [`PLANTED_CANOPY`] of that disc is canopy and
+/// [`PLANTED_SHARE`] canopy or soil: a pot's
 /// middle under a few leaves, its rim hidden by them (the canopy covers
 /// too little of the disc for [`COVERED_SHARE`]). An empty pot shows soil
 /// but hardly any canopy; the bench between pots is no soil. Against no
@@ -215,13 +221,22 @@ fn search(
         if near(full, found, SEPARATION * f.r * s) {
             continue;
         }
+        // Grids from the pallets' patterns are surer than grids fitted
+        // freely: only their nodes get the looser rules.
+        let sure = !f.params.pot_grid_bases_px.is_empty();
         let disc = covered((cx, cy), COVERED_RADIUS * cr);
         let planted = t.is_node
+            && sure
             && disc >= PLANTED_CANOPY
             && pot::disc_share(w, h, (cx, cy), COVERED_RADIUS * cr, |i| {
                 canopy[i] != 0 || pot::is_soil(small, i)
             }) >= PLANTED_SHARE;
-        let node_covered = t.is_node && (disc >= COVERED_SHARE || planted);
+        let share = if sure {
+            COVERED_SHARE
+        } else {
+            COVERED_SHARE_FREE
+        };
+        let node_covered = t.is_node && (disc >= share || planted);
         let passed =
             pot::fit_rim(f.edges, Some(m), full, f.r * s, (sx, sy), t.octants)?.filter(|rim| {
                 let mid = measure::full_to_work(f.scale, rim.center);
@@ -512,7 +527,10 @@ mod tests {
             b: [0.0, 112.0],
             inliers: 5,
         };
-        let parts = Parts::of(&draw(true));
+        // The grid is the pallet's pattern (its basis known).
+        let pattern = vec![[[112.0, 0.0], [0.0, 112.0]]];
+        let mut parts = Parts::of(&draw(true));
+        parts.params.pot_grid_bases_px = pattern.clone();
         let m = &parts.masks;
         let (w, h) = (m.canopy.cols() as usize, m.canopy.rows() as usize);
         let canopy = m.canopy.data_bytes().unwrap();
@@ -529,8 +547,14 @@ mod tests {
         assert_eq!(got.len(), 1, "{got:?}");
         assert_eq!(got[0].center_px, [262.0, 150.0]);
         assert!(got[0].pot_radius_px.is_none(), "{got:?}");
+        // A grid fitted freely (no pattern known) is not sure enough.
+        parts.params.pot_grid_bases_px.clear();
+        let f = parts.frame([209.5, 149.5]);
+        let got = under_canopy(&f, &[], Some(&grid), &[[150.0, 150.0]]).unwrap();
+        assert!(got.is_empty(), "{got:?}");
         // The same soil without its leaves: an empty pot, no plant.
-        let parts = Parts::of(&draw(false));
+        let mut parts = Parts::of(&draw(false));
+        parts.params.pot_grid_bases_px = pattern;
         let f = parts.frame([209.5, 149.5]);
         let got = under_canopy(&f, &[], Some(&grid), &[[150.0, 150.0]]).unwrap();
         assert!(got.is_empty(), "{got:?}");

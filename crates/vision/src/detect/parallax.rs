@@ -41,13 +41,19 @@ pub fn prior_for_view(view: &CameraView, rim_x: f64, h_mm: f64) -> Option<(f64, 
 }
 
 /// Set a detector's parallax prior and principal point from its view, and
-/// the image bases of the pallets' pot grids (see [`crate::pallet`]).
-pub fn apply_view(p: &mut super::DetectParams, view: &CameraView, rim_x: f64) {
+/// the image bases of the `patterns` of the pallets the cell handles (see
+/// [`crate::pallet`]; [`crate::pallet::POT_GRIDS`] unless told otherwise).
+pub fn apply_view(
+    p: &mut super::DetectParams,
+    view: &CameraView,
+    rim_x: f64,
+    patterns: &[crate::pallet::PotGrid],
+) {
     if let Some((k, nadir)) = prior_for_view(view, rim_x, CANOPY_MEAN_HEIGHT_MM) {
         p.canopy_parallax = k.clamp(0.0, 0.6);
         p.principal_point_px = Some(nadir);
     }
-    p.pot_grid_bases_px = crate::pallet::POT_GRIDS
+    p.pot_grid_bases_px = patterns
         .iter()
         .filter_map(|g| g.basis_px(view, rim_x))
         .collect();
