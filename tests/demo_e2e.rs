@@ -77,3 +77,18 @@ fn demo_rejects_a_bad_scenario_with_exit_2() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("bad.json"));
 }
+
+#[test]
+fn demo_rejects_a_bad_pallet_pattern_with_exit_2_before_writing() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let out_dir = dir.path().join("out");
+    let out = Command::new(env!("CARGO_BIN_EXE_serra"))
+        .args(["demo", "--pallet", "rows:140xabc", "--out"])
+        .arg(&out_dir)
+        .output()
+        .expect("serra demo runs");
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--pallet") && err.contains("abc"), "{err}");
+    assert!(!out_dir.exists(), "nothing written for a refused run");
+}

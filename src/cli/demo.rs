@@ -54,6 +54,9 @@ pub struct Args {
     /// Survey without the laser pointer.
     #[arg(long)]
     pub no_laser: bool,
+    /// Pallet pot patterns (see `PALLET_HELP`).
+    #[arg(long = "pallet", value_name = "PATTERN", help = crate::cli::detect::PALLET_HELP)]
+    pub pallets: Vec<String>,
 }
 
 /// The task, for clap.
@@ -68,6 +71,8 @@ pub enum TaskArg {
 /// Run `serra demo`.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let robot = load_robot(args.robot.as_deref())?;
+    let pallets = serra_vision::pallet::PotGrid::parse_all(&args.pallets)
+        .map_err(|e| input_error(format!("--pallet: {e}")))?;
     let scenario = match &args.scenario {
         Some(p) => Scenario::from_file(p).map_err(|e| input_error(e.to_string()))?,
         None => Scenario::builtin(),
@@ -85,6 +90,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
 
     let mut job = CellJob::new(task, robot.clone());
     job.laser = !args.no_laser;
+    job.pallets = pallets;
     job.params.pallet = PalletParams {
         bench_x: scenario.bench_x,
         centre_y: scenario.conveyor.work_y,

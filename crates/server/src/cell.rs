@@ -26,6 +26,7 @@ use serra_vision::camera::{Camera, Capture};
 use serra_vision::camera_model::CameraModel;
 use serra_vision::detect::{DetectParams, Detector};
 use serra_vision::merge::{merge, MergeParams, View};
+use serra_vision::pallet::{PotGrid, POT_GRIDS};
 use serra_vision::plant_map::PlantMap;
 
 /// Why a job stopped.
@@ -118,6 +119,10 @@ pub struct CellJob {
     pub detect: DetectParams,
     /// Merge parameters.
     pub merge: MergeParams,
+    /// The pot patterns of the pallets the cell handles (see
+    /// `serra_vision::pallet`): with the camera they give the pot grid
+    /// where leaves hide the rims. Empty: none known.
+    pub pallets: Vec<PotGrid>,
     /// Turn the laser pointer on for survey frames (canopy heights).
     pub laser: bool,
     /// Longest a single move may take, board time (s).
@@ -142,6 +147,7 @@ impl CellJob {
             control: ControlConfig::default(),
             detect: DetectParams::default(),
             merge,
+            pallets: POT_GRIDS.to_vec(),
             laser: true,
             move_timeout_s: 120.0,
         }
@@ -288,7 +294,7 @@ fn run_with(
             &mut params,
             &view,
             job.merge.rim_x,
-            &serra_vision::pallet::POT_GRIDS,
+            &job.pallets,
         );
         if params.pot_radius_px.is_none() {
             let mm_per_px = view.mm_per_px(job.merge.rim_x);
