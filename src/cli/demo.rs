@@ -54,9 +54,9 @@ pub struct Args {
     /// Survey without the laser pointer.
     #[arg(long)]
     pub no_laser: bool,
-    /// Pallet pot patterns (see `PALLET_HELP`).
-    #[arg(long = "pallet", value_name = "PATTERN", help = crate::cli::detect::PALLET_HELP)]
-    pub pallets: Vec<String>,
+    /// Pallet pot patterns.
+    #[command(flatten)]
+    pub pallet: crate::cli::detect::PalletArgs,
 }
 
 /// The task, for clap.
@@ -71,8 +71,7 @@ pub enum TaskArg {
 /// Run `serra demo`.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let robot = load_robot(args.robot.as_deref())?;
-    let pallets = serra_vision::pallet::PotGrid::parse_all(&args.pallets)
-        .map_err(|e| input_error(format!("--pallet: {e}")))?;
+    let pallets = args.pallet.patterns()?;
     let scenario = match &args.scenario {
         Some(p) => Scenario::from_file(p).map_err(|e| input_error(e.to_string()))?,
         None => Scenario::builtin(),

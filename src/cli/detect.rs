@@ -46,9 +46,9 @@ pub struct Args {
     /// Base-frame height (x, mm) of the pot rims for `center_mm`.
     #[arg(long, default_value_t = DEFAULT_RIM_X, allow_negative_numbers = true)]
     pub rim_x: f64,
-    /// Pallet pot patterns (see `PALLET_HELP`).
-    #[arg(long = "pallet", value_name = "PATTERN", help = PALLET_HELP)]
-    pub pallets: Vec<String>,
+    /// Pallet pot patterns.
+    #[command(flatten)]
+    pub pallet: PalletArgs,
     /// Worker threads over images.
     #[arg(long, default_value_t = 2)]
     pub threads: usize,
@@ -137,11 +137,23 @@ pub struct Geometry {
     pub patterns: Vec<PotGrid>,
 }
 
-/// What `--pallet` takes (the same text in every command that has it).
-pub const PALLET_HELP: &str = "A pallet pot pattern the cell handles: square-180, square-176, \
-    offset-rows-140x160, square:PITCH_MM, rows:ROW_MMxPLACE_MM, or none; repeat for several \
-    (default: the three named). With a camera and a pose, the pattern gives the pot grid where \
-    leaves hide the rims";
+/// `--pallet`, the same in every command that has it.
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct PalletArgs {
+    /// A pallet pot pattern the cell handles: square-180, square-176,
+    /// offset-rows-140x160, square:PITCH_MM, rows:ROW_MMxPLACE_MM, or none;
+    /// repeat for several (default: the three named). With a camera and a
+    /// pose, the pattern gives the pot grid where leaves hide the rims.
+    #[arg(long = "pallet", value_name = "PATTERN")]
+    pub pallets: Vec<String>,
+}
+
+impl PalletArgs {
+    /// The patterns, or an input error naming the one that is wrong.
+    pub fn patterns(&self) -> anyhow::Result<Vec<PotGrid>> {
+        PotGrid::parse_all(&self.pallets).map_err(|e| input_error(format!("--pallet: {e}")))
+    }
+}
 
 impl Geometry {
     /// From the shared flags.
@@ -150,7 +162,7 @@ impl Geometry {
         robot: Option<&Path>,
         pose: Option<&str>,
         pot_diameter_mm: Option<f64>,
-        (rim_x, pallets): (f64, &[String]),
+        (rim_x, pallet): (f64, &PalletArgs),
     ) -> anyhow::Result<Self> {
         let camera = camera.map(super::vision::load_camera).transpose()?;
         let robot = match robot {
@@ -161,8 +173,7 @@ impl Geometry {
         if !rim_x.is_finite() {
             return Err(input_error("--rim-x must be a number of mm"));
         }
-        let patterns =
-            PotGrid::parse_all(pallets).map_err(|e| input_error(format!("--pallet: {e}")))?;
+        let patterns = pallet.patterns()?;
         Ok(Self {
             camera,
             robot,
@@ -364,7 +375,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         args.robot.as_deref(),
         args.pose.as_deref(),
         args.pot_diameter_mm,
-        (args.rim_x, &args.pallets),
+        (args.rim_x, &args.pallet),
     )?;
     if let Some(dir) = &args.overlay {
         std::fs::create_dir_all(dir)

@@ -40,9 +40,9 @@ pub struct Args {
     /// Rim plane (base-frame x, mm) before triangulation.
     #[arg(long, default_value_t = DEFAULT_RIM_X, allow_negative_numbers = true)]
     pub rim_x: f64,
-    /// Pallet pot patterns (see `PALLET_HELP`).
-    #[arg(long = "pallet", value_name = "PATTERN", help = crate::cli::detect::PALLET_HELP)]
-    pub pallets: Vec<String>,
+    /// Pallet pot patterns.
+    #[command(flatten)]
+    pub pallet: crate::cli::detect::PalletArgs,
     /// Canopy height above the rim (mm) where the laser did not measure it.
     #[arg(long, default_value_t = 100.0)]
     pub canopy_height_mm: f64,
@@ -116,7 +116,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         args.robot.as_deref(),
         None,
         Some(args.pot_diameter_mm),
-        (args.rim_x, &args.pallets),
+        (args.rim_x, &args.pallet),
     )?;
     let camera_given = geo.camera.is_some();
     if !camera_given {

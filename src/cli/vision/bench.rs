@@ -44,9 +44,9 @@ pub struct BenchArgs {
     /// Worker threads over images for the folder runs (as `serra detect`).
     #[arg(long, default_value_t = 2)]
     pub threads: usize,
-    /// Pallet pot patterns (see `PALLET_HELP`).
-    #[arg(long = "pallet", value_name = "PATTERN", help = crate::cli::detect::PALLET_HELP)]
-    pub pallets: Vec<String>,
+    /// Pallet pot patterns.
+    #[command(flatten)]
+    pub pallet: crate::cli::detect::PalletArgs,
 }
 
 /// The median of a sample (NaN when empty).
@@ -64,7 +64,7 @@ pub fn run(a: BenchArgs) -> anyhow::Result<ExitCode> {
         a.robot.as_deref(),
         None,
         a.pot_diameter_mm,
-        (DEFAULT_RIM_X, &a.pallets),
+        (DEFAULT_RIM_X, &a.pallet),
     )?;
     let mut frames = Vec::new();
     for p in &paths {

@@ -33,9 +33,9 @@ pub struct EvalArgs {
     /// several comma-separated.
     #[arg(long, value_name = "SPEC")]
     pub relight: Option<String>,
-    /// Pallet pot patterns (see `PALLET_HELP`).
-    #[arg(long = "pallet", value_name = "PATTERN", help = crate::cli::detect::PALLET_HELP)]
-    pub pallets: Vec<String>,
+    /// Pallet pot patterns.
+    #[command(flatten)]
+    pub pallet: crate::cli::detect::PalletArgs,
 }
 
 fn fmt_stats(s: &Stats, unit: &str) -> String {
@@ -53,8 +53,7 @@ pub fn run(a: EvalArgs) -> anyhow::Result<ExitCode> {
             a.fixtures.display()
         )));
     }
-    let patterns = serra_vision::pallet::PotGrid::parse_all(&a.pallets)
-        .map_err(|e| input_error(format!("--pallet: {e}")))?;
+    let patterns = a.pallet.patterns()?;
     let relight = a
         .relight
         .as_deref()
