@@ -277,6 +277,10 @@ fn eval_refuses_a_missing_folder_and_scores_the_committed_fixtures() {
         s["canopy_radius_err_pct"]["median"].as_f64().unwrap() <= 4.0,
         "{s}"
     );
+    // Empty pots: 30 of 41 found, 2 false (27 and 2 before the grid's
+    // nodes were searched for them).
+    assert!(s["empty_found"].as_u64().unwrap() >= 29, "{s}");
+    assert!(s["empty_false"].as_u64().unwrap() <= 3, "{s}");
 }
 
 #[test]

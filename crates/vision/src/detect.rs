@@ -555,15 +555,44 @@ impl Detector {
         )?;
         let t_measure = t0.elapsed();
         let centres: Vec<[f64; 2]> = plants.iter().map(|p| p.center_px).collect();
-        let empty_pots = pot::empty_pots(
+        let mut empty_pots = pot::empty_pots(
             edges,
             &self.small,
             &masks,
-            &circles,
+            (&circles, pot::EMPTY_POT_OCTANTS),
             &centres,
             r_work,
             (sx, sy),
         )?;
+        // Where the grid is a pallet's pattern, its nodes are pots too:
+        // those the circles missed, with a rim over 7 octants (over 5, as
+        // a circle needs, found 21 more empty pots over the fixtures and
+        // sixteen sets for 12 more false ones; over 7, 18 more for 1).
+        if let Some(g) = pot_grid
+            .as_ref()
+            .filter(|_| !self.params.pot_grid_bases_px.is_empty())
+        {
+            let nodes: Vec<(f64, f64, f64)> = g
+                .nodes_in(f64::from(w), f64::from(h))
+                .into_iter()
+                .map(|q| {
+                    let (x, y) = measure::full_to_work((sx, sy), q);
+                    (x, y, r_work)
+                })
+                .collect();
+            let mut taken = centres.clone();
+            taken.extend(empty_pots.iter().map(|e| e.center_px));
+            let at_nodes = pot::empty_pots(
+                edges,
+                &self.small,
+                &masks,
+                (&nodes, NODE_EMPTY_POT_OCTANTS),
+                &taken,
+                r_work,
+                (sx, sy),
+            )?;
+            empty_pots.extend(at_nodes);
+        }
         plants.sort_by(|a, b| {
             let row = |p: &PlantDetection| (p.center_px[1] / (2.0 * r_work * s)).round();
             row(a)
@@ -634,7 +663,6 @@ impl Detector {
             shift(&mut p.canopy_center_px);
             p.outline.iter_mut().for_each(shift);
         }
-        let mut empty_pots = empty_pots;
         for e in &mut empty_pots {
             shift(&mut e.center_px);
         }
@@ -658,6 +686,10 @@ impl Detector {
         })
     }
 }
+
+/// The rim octants an empty pot at a node of a pallet pattern's grid needs
+/// (see `detect_frame`).
+const NODE_EMPTY_POT_OCTANTS: u32 = 7;
 
 /// `imgproc::resize` with `INTER_AREA` by the integer factor `f` (3..=16) of
 /// an 8-bit BGR frame whose sides `f` divides: each output pixel the mean

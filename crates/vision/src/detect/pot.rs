@@ -1039,14 +1039,19 @@ pub fn rim_candidates(small: &Mat, r: f64) -> Result<Vec<(f64, f64, f64)>, Detec
         .collect())
 }
 
-/// Empty pots: rim candidates (see [`rim_candidates`]; then the rim fit
-/// on the frame's rim edges) with almost no canopy in their inner part,
-/// soil in their middle and no plant nearby.
+/// The rim octants an empty pot needs where a Hough circle proposed it.
+pub const EMPTY_POT_OCTANTS: u32 = 5;
+
+/// Empty pots: candidates (`circles`: centre and radius, working px, such
+/// as the rim candidates of [`rim_candidates`], each confirmed by a rim
+/// fit over `min_octants` octants on the frame's rim edges) with almost
+/// no canopy in their inner part, soil in their middle and no plant or
+/// other pot (`plants_full`, full-res px) nearby.
 pub fn empty_pots(
     edges: &RimEdges,
     small: &Mat,
     m: &Masks,
-    circles: &[(f64, f64, f64)],
+    (circles, min_octants): (&[(f64, f64, f64)], u32),
     plants_full: &[[f64; 2]],
     r: f64,
     (sx, sy): (f64, f64),
@@ -1074,7 +1079,7 @@ pub fn empty_pots(
         {
             continue;
         }
-        let Some(rim) = fit_rim(edges, None, full, cr * s, (sx, sy), 5)? else {
+        let Some(rim) = fit_rim(edges, None, full, cr * s, (sx, sy), min_octants)? else {
             continue;
         };
         if out
