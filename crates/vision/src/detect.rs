@@ -544,7 +544,7 @@ impl Detector {
         let edges = &self.edges;
         let t_edges = t0.elapsed();
         let circles = pot::rim_candidates(&self.small, r_work)?;
-        let (mut plants, pot_grid) = measure::measure_all(
+        let (mut plants, pot_grid, pattern_grid) = measure::measure_all(
             edges,
             &masks,
             &seg,
@@ -568,10 +568,7 @@ impl Detector {
         // those the circles missed, with a rim over 7 octants (over 5, as
         // a circle needs, found 21 more empty pots over the fixtures and
         // sixteen sets for 12 more false ones; over 7, 18 more for 1).
-        if let Some(g) = pot_grid
-            .as_ref()
-            .filter(|_| !self.params.pot_grid_bases_px.is_empty())
-        {
+        if let Some(g) = pot_grid.as_ref().filter(|_| pattern_grid) {
             let nodes: Vec<(f64, f64, f64)> = g
                 .nodes_in(f64::from(w), f64::from(h))
                 .into_iter()

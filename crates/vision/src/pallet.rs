@@ -60,9 +60,10 @@ pub enum PalletError {
          square:PITCH_MM, rows:ROW_MMxPLACE_MM or none"
     )]
     Unknown(String),
-    /// A pattern with a spacing that is no spacing.
+    /// A pattern with a spacing that is no spacing, or `none` beside
+    /// other patterns.
     #[error("pallet pattern {spec:?}: {reason}")]
-    Spacing {
+    Invalid {
         /// The pattern as given.
         spec: String,
         /// What is wrong.
@@ -106,7 +107,7 @@ impl PotGrid {
             let t = spec.trim();
             if t == "none" {
                 if specs.len() > 1 {
-                    return Err(PalletError::Spacing {
+                    return Err(PalletError::Invalid {
                         spec: spec.clone(),
                         reason: "none cannot be given with other patterns".into(),
                     });
@@ -126,12 +127,12 @@ impl PotGrid {
             return Ok(*g);
         }
         let spacing = |v: &str| -> Result<f64, PalletError> {
-            let x: f64 = v.trim().parse().map_err(|_| PalletError::Spacing {
+            let x: f64 = v.trim().parse().map_err(|_| PalletError::Invalid {
                 spec: t.to_string(),
                 reason: format!("{v:?} is not a number of millimetres"),
             })?;
             if !SPACING_MM.contains(&x) {
-                return Err(PalletError::Spacing {
+                return Err(PalletError::Invalid {
                     spec: t.to_string(),
                     reason: format!(
                         "{x} mm is outside {}-{} mm",

@@ -137,6 +137,10 @@ pub struct Frame<'a> {
     pub k: f64,
     /// The detector's parameters.
     pub params: &'a DetectParams,
+    /// Whether the grid given to [`under_canopy`] is a pallet's pattern
+    /// (see `grid_prior::grid_from_bases`), surer than one fitted freely:
+    /// only its nodes get the looser rules.
+    pub pattern_grid: bool,
 }
 
 /// The plants whose rim shows under a neighbour's canopy, given the
@@ -153,11 +157,10 @@ pub fn under_canopy(
     if let Some(grid) = grid {
         let [fw, fh] = f.edges.frame_size;
         let s = 0.5 * (f.scale.0 + f.scale.1);
-        // Only for the grids the camera's pallet patterns make sure.
-        let margin = if f.params.pot_grid_bases_px.is_empty() {
-            0.0
-        } else {
+        let margin = if f.pattern_grid {
             NODE_MARGIN * f.r * s
+        } else {
+            0.0
         };
         for q in grid.nodes_within(fw, fh, margin) {
             let (x, y) = measure::full_to_work(f.scale, q);
@@ -221,17 +224,14 @@ fn search(
         if near(full, found, SEPARATION * f.r * s) {
             continue;
         }
-        // Grids from the pallets' patterns are surer than grids fitted
-        // freely: only their nodes get the looser rules.
-        let sure = !f.params.pot_grid_bases_px.is_empty();
         let disc = covered((cx, cy), COVERED_RADIUS * cr);
         let planted = t.is_node
-            && sure
+            && f.pattern_grid
             && disc >= PLANTED_CANOPY
             && pot::disc_share(w, h, (cx, cy), COVERED_RADIUS * cr, |i| {
                 canopy[i] != 0 || pot::is_soil(small, i)
             }) >= PLANTED_SHARE;
-        let share = if sure {
+        let share = if f.pattern_grid {
             COVERED_SHARE
         } else {
             COVERED_SHARE_FREE
@@ -364,6 +364,8 @@ mod tests {
     struct Parts {
         params: DetectParams,
         small: opencv::core::Mat,
+        /// Whether the grid searched is a pallet's pattern.
+        pattern_grid: bool,
         masks: Masks,
         thick: Vec<u8>,
         edges: pot::RimEdges,
@@ -391,6 +393,7 @@ mod tests {
             Parts {
                 params,
                 small: img.clone(),
+                pattern_grid: false,
                 masks,
                 thick,
                 edges,
@@ -409,6 +412,7 @@ mod tests {
                 pp,
                 k: 0.0,
                 params: &self.params,
+                pattern_grid: self.pattern_grid,
             }
         }
     }
@@ -527,10 +531,9 @@ mod tests {
             b: [0.0, 112.0],
             inliers: 5,
         };
-        // The grid is the pallet's pattern (its basis known).
-        let pattern = vec![[[112.0, 0.0], [0.0, 112.0]]];
+        // The grid is the pallet's pattern.
         let mut parts = Parts::of(&draw(true));
-        parts.params.pot_grid_bases_px = pattern.clone();
+        parts.pattern_grid = true;
         let m = &parts.masks;
         let (w, h) = (m.canopy.cols() as usize, m.canopy.rows() as usize);
         let canopy = m.canopy.data_bytes().unwrap();
@@ -548,13 +551,13 @@ mod tests {
         assert_eq!(got[0].center_px, [262.0, 150.0]);
         assert!(got[0].pot_radius_px.is_none(), "{got:?}");
         // A grid fitted freely (no pattern known) is not sure enough.
-        parts.params.pot_grid_bases_px.clear();
+        parts.pattern_grid = false;
         let f = parts.frame([209.5, 149.5]);
         let got = under_canopy(&f, &[], Some(&grid), &[[150.0, 150.0]]).unwrap();
         assert!(got.is_empty(), "{got:?}");
         // The same soil without its leaves: an empty pot, no plant.
         let mut parts = Parts::of(&draw(false));
-        parts.params.pot_grid_bases_px = pattern;
+        parts.pattern_grid = true;
         let f = parts.frame([209.5, 149.5]);
         let got = under_canopy(&f, &[], Some(&grid), &[[150.0, 150.0]]).unwrap();
         assert!(got.is_empty(), "{got:?}");

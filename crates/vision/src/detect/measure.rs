@@ -62,7 +62,9 @@ impl Acc {
 /// working-resolution frame `small`. `r` is
 /// the pot radius (working px) and `(sx, sy)` the per-axis
 /// working-to-full scales. Also the pot grid the stems were placed on,
-/// when one was fitted (full-res px, pixel centres at integers).
+/// when one was fitted (full-res px, pixel centres at integers), and
+/// whether it is a pallet's pattern (see [`grid_from_bases`]) rather than
+/// a lattice fitted freely.
 pub fn measure_all(
     edges: &pot::RimEdges,
     m: &Masks,
@@ -71,7 +73,7 @@ pub fn measure_all(
     r: f64,
     (sx, sy): (f64, f64),
     p: &DetectParams,
-) -> Result<(Vec<PlantDetection>, Option<Lattice>), DetectError> {
+) -> Result<(Vec<PlantDetection>, Option<Lattice>, bool), DetectError> {
     let s = 0.5 * (sx + sy);
     let (w, h) = (m.canopy.cols() as usize, m.canopy.rows() as usize);
     let labels = seg.labels.data_typed::<i32>()?;
@@ -225,7 +227,7 @@ pub fn measure_all(
     // that explains them less closely still shows where to look for hidden
     // plants.
     let pattern = grid_from_bases(&stems, &p.pot_grid_bases_px, r_frame);
-    let from_rims = pattern.is_none() && grid.is_some();
+    let from_pattern = pattern.is_some();
     let (grid, search_grid) = match pattern.or(grid) {
         Some(g) => (Some(g), None),
         None => {
@@ -245,11 +247,11 @@ pub fn measure_all(
         "pot grid"
     );
     let mut anchors = anchors;
-    if let Some(g) = grid.as_ref().filter(|_| !from_rims) {
-        // A grid that the rims could not fit (closed canopies) came from
-        // the pallet's known pattern through every stem: a rim fitted off
-        // its node there is most often a neighbour's leaf edge (see
-        // `grid_prior::RIM_OFF_NODE`), and its stem is placed again.
+    // A grid from the pallet's pattern through every stem: a rim fitted off
+    // its node there is most often a neighbour's leaf edge (see
+    // `grid_prior::RIM_OFF_NODE`), and its stem is placed again.
+    let pattern_grid = from_pattern && grid.is_some();
+    if let Some(g) = grid.as_ref().filter(|_| pattern_grid) {
         for st in stems.iter_mut().filter(|st| st.1.is_some()) {
             if grid_prior::off_node(g, st.0) {
                 st.1 = None;
@@ -342,6 +344,7 @@ pub fn measure_all(
         pp,
         k: k_frame,
         params: p,
+        pattern_grid,
     };
     let found: Vec<[f64; 2]> = out.iter().map(|d| d.center_px).collect();
     out.extend(hidden::under_canopy(
@@ -352,7 +355,7 @@ pub fn measure_all(
     )?);
     join_split_canopies(&mut out, r * s);
     out.retain(|d| !leaves_over_an_empty_pot(d));
-    Ok((out, grid))
+    Ok((out, grid, pattern_grid))
 }
 
 /// Whether a detection is a neighbour's leaves over an empty pot: its rim
