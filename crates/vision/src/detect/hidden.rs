@@ -217,7 +217,16 @@ fn search(
     let mut out: Vec<pot::Rim> = Vec::new();
     let mut covered_nodes: Vec<[f64; 2]> = Vec::new();
     for &((cx, cy, cr), t) in candidates {
-        if covered((cx, cy), 0.5 * cr) <= t.inner_canopy {
+        // Too little canopy over the middle for a rim there to be a
+        // plant's. A node of a pattern's grid is still judged by its whole
+        // disc (the covered and planted rules): the node is off its pot by
+        // the grid's own error, often a third of a rim radius, so the
+        // middle it looks at is not the pot's. Against skipping such nodes,
+        // on the fixtures / five standard / five held-out seeds / three
+        // 1280 x 960 standard / three held-out ones, recall +2 / +0 / +2 /
+        // +3 / +1 plants for false plants 0 / +1 / 0 / 0 / 0 (2026-12-22).
+        let inner = covered((cx, cy), 0.5 * cr) > t.inner_canopy;
+        if !(inner || (t.is_node && f.pattern_grid)) {
             continue;
         }
         let full = measure::work_to_full(f.scale, cx, cy);
@@ -237,6 +246,12 @@ fn search(
             COVERED_SHARE_FREE
         };
         let node_covered = t.is_node && (disc >= share || planted);
+        if !inner {
+            if node_covered {
+                covered_nodes.push(full);
+            }
+            continue;
+        }
         let passed =
             pot::fit_rim(f.edges, Some(m), full, f.r * s, (sx, sy), t.octants)?.filter(|rim| {
                 let mid = measure::full_to_work(f.scale, rim.center);
@@ -429,6 +444,61 @@ mod tests {
         }
     }
 
+    /// A plant at (150, 150) and, at the next node (262, 150), a disc of
+    /// soil of radius `soil_r` px with no rim to fit (its edge blurred into
+    /// the bench).
+    fn soil_beside_a_plant(soil_r: i32) -> opencv::core::Mat {
+        use opencv::core::{Point, Scalar, Size};
+        use opencv::imgproc;
+        let found = plant((150, 150), 40, 95, 11, 0.3);
+        let mut img = frame(420, 300, &[found], &[]).unwrap();
+        let soil = Scalar::new(30.0, 50.0, 75.0, 0.0);
+        imgproc::circle(
+            &mut img,
+            Point::new(262, 150),
+            soil_r,
+            soil,
+            -1,
+            imgproc::LINE_8,
+            0,
+        )
+        .unwrap();
+        let mut out = opencv::core::Mat::default();
+        imgproc::gaussian_blur(&img, &mut out, Size::new(9, 9), 3.0, 3.0, 0).unwrap();
+        out
+    }
+
+    /// A green leaf (an ellipse of half-axes `axes`) `d` px from (262,
+    /// 150) at angle `a` (radians), its long axis along `a`.
+    fn leaf_by_the_node(img: &mut opencv::core::Mat, a: f64, d: f64, axes: (i32, i32)) {
+        use opencv::core::{Point, Scalar, Size};
+        let c = Point::new(262 + (a.cos() * d) as i32, 150 + (a.sin() * d) as i32);
+        let green = Scalar::new(40.0, 135.0, 50.0, 0.0);
+        opencv::imgproc::ellipse(
+            img,
+            c,
+            Size::new(axes.0, axes.1),
+            a.to_degrees(),
+            0.0,
+            360.0,
+            green,
+            -1,
+            opencv::imgproc::LINE_8,
+            0,
+        )
+        .unwrap();
+    }
+
+    /// The square grid of 112 px through (150, 150).
+    fn node_grid() -> Lattice {
+        Lattice {
+            origin: [150.0, 150.0],
+            a: [112.0, 0.0],
+            b: [0.0, 112.0],
+            inliers: 5,
+        }
+    }
+
     #[test]
     fn a_rim_beside_a_large_canopy_is_a_plant_once() {
         let big = plant((150, 150), 40, 120, 11, 0.3);
@@ -459,12 +529,7 @@ mod tests {
         let img = frame(420, 300, &[found, hidden], &[]).unwrap();
         let parts = Parts::of(&img);
         let f = parts.frame([209.5, 149.5]);
-        let grid = Lattice {
-            origin: [150.0, 150.0],
-            a: [112.0, 0.0],
-            b: [0.0, 112.0],
-            inliers: 5,
-        };
+        let grid = node_grid();
         let got = under_canopy(&f, &[], Some(&grid), &[[150.0, 150.0]]).unwrap();
         assert_eq!(got.len(), 1, "{got:?}");
         let p = &got[0];
@@ -481,56 +546,57 @@ mod tests {
     }
 
     #[test]
+    fn a_pattern_node_with_bare_soil_in_the_middle_and_leaves_about_it_is_a_plant() {
+        // Soil at the next node of the pallet's pattern with leaves all
+        // about it but none over its middle (the node off its pot's crown,
+        // as a grid is by its own error).
+        let mut img = soil_beside_a_plant(30);
+        for k in 0..5 {
+            let a = 0.4 + f64::from(k) * std::f64::consts::TAU / 5.0;
+            leaf_by_the_node(&mut img, a, 27.0, (9, 14));
+        }
+        let grid = node_grid();
+        let mut parts = Parts::of(&img);
+        parts.pattern_grid = true;
+        let m = &parts.masks;
+        let (w, h) = (m.canopy.cols() as usize, m.canopy.rows() as usize);
+        let canopy = m.canopy.data_bytes().unwrap();
+        let share = |rr: f64| pot::disc_share(w, h, (262.0, 150.0), rr, |i| canopy[i] != 0);
+        // Too little canopy over the middle for a rim test, enough over
+        // the disc for the planted rule.
+        let (inner, disc) = (share(0.5 * 40.0), share(COVERED_RADIUS * 40.0));
+        assert!(inner <= FROM_NODE.inner_canopy, "inner share {inner}");
+        assert!(
+            (PLANTED_CANOPY..COVERED_SHARE).contains(&disc),
+            "disc share {disc}"
+        );
+        let f = parts.frame([209.5, 149.5]);
+        let got = under_canopy(&f, &[], Some(&grid), &[[150.0, 150.0]]).unwrap();
+        assert_eq!(got.len(), 1, "{got:?}");
+        assert_eq!(got[0].center_px, [262.0, 150.0]);
+        // A grid fitted freely keeps the middle's test.
+        parts.pattern_grid = false;
+        let f = parts.frame([209.5, 149.5]);
+        assert!(under_canopy(&f, &[], Some(&grid), &[[150.0, 150.0]])
+            .unwrap()
+            .is_empty());
+    }
+
+    #[test]
     fn a_grid_node_of_soil_and_leaves_is_a_plant_and_bare_soil_is_not() {
         // A plant found at (150, 150); at the next node a patch of soil
         // with no rim to fit (smaller than the pots' rims, its edge blurred
         // into the bench), with or without three leaves over part of it.
-        use opencv::core::{Point, Scalar, Size};
-        use opencv::imgproc;
         let draw = |leaves: bool| {
-            let found = plant((150, 150), 40, 95, 11, 0.3);
-            let mut img = frame(420, 300, &[found], &[]).unwrap();
-            let soil = Scalar::new(30.0, 50.0, 75.0, 0.0);
-            imgproc::circle(
-                &mut img,
-                Point::new(262, 150),
-                27,
-                soil,
-                -1,
-                imgproc::LINE_8,
-                0,
-            )
-            .unwrap();
-            let mut out = opencv::core::Mat::default();
-            imgproc::gaussian_blur(&img, &mut out, Size::new(9, 9), 3.0, 3.0, 0).unwrap();
+            let mut img = soil_beside_a_plant(27);
             if leaves {
                 for a in [0.2f64, 2.3, 4.4] {
-                    let c =
-                        Point::new(262 + (a.cos() * 16.0) as i32, 150 + (a.sin() * 16.0) as i32);
-                    let green = Scalar::new(40.0, 135.0, 50.0, 0.0);
-                    imgproc::ellipse(
-                        &mut out,
-                        c,
-                        Size::new(17, 8),
-                        a.to_degrees(),
-                        0.0,
-                        360.0,
-                        green,
-                        -1,
-                        imgproc::LINE_8,
-                        0,
-                    )
-                    .unwrap();
+                    leaf_by_the_node(&mut img, a, 16.0, (17, 8));
                 }
             }
-            out
+            img
         };
-        let grid = Lattice {
-            origin: [150.0, 150.0],
-            a: [112.0, 0.0],
-            b: [0.0, 112.0],
-            inliers: 5,
-        };
+        let grid = node_grid();
         // The grid is the pallet's pattern.
         let mut parts = Parts::of(&draw(true));
         parts.pattern_grid = true;
