@@ -251,21 +251,11 @@ fn one_image(
             )
         });
     }
-    let same = det.as_ref().map(|d| {
-        d.params().pot_radius_px == p.pot_radius_px
-            && d.params().laser_beam_px == p.laser_beam_px
-            && d.params().canopy_parallax == p.canopy_parallax
-            && d.params().principal_point_px == p.principal_point_px
-            && d.params().pot_grid_bases_px == p.pot_grid_bases_px
-    });
-    if same != Some(true) {
-        match Detector::new(p) {
-            Ok(d) => *det = Some(d),
-            Err(e) => return fail(e.to_string()),
-        }
-    }
-    let Some(d) = det.as_mut() else {
-        return fail("no detector".into());
+    // One detector per worker, its parameters set per image (each image
+    // may have its own pose), its buffers kept.
+    let d = match Detector::reuse(det, p) {
+        Ok(d) => d,
+        Err(e) => return fail(e.to_string()),
     };
     let result = d
         .detect(&img)

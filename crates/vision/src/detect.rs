@@ -379,6 +379,33 @@ impl Detector {
         &self.params
     }
 
+    /// New parameters for the frames to come (another image's pose, say),
+    /// keeping the buffers sized by the frames before: over a folder whose
+    /// images each have their own pose, a new detector per image allocated
+    /// and faulted in its frame buffers afresh every time. On invalid
+    /// parameters nothing changes.
+    pub fn set_params(&mut self, params: DetectParams) -> Result<(), DetectError> {
+        params.validate()?;
+        self.params = params;
+        Ok(())
+    }
+
+    /// The detector in `slot` with `params` set (see
+    /// [`Detector::set_params`]), or a new one there when it is empty: one
+    /// detector kept over a run of images.
+    pub fn reuse(
+        slot: &mut Option<Detector>,
+        params: DetectParams,
+    ) -> Result<&mut Detector, DetectError> {
+        match slot {
+            Some(d) => {
+                d.set_params(params)?;
+                Ok(d)
+            }
+            None => Ok(slot.insert(Detector::new(params)?)),
+        }
+    }
+
     /// The stage times of the last frame.
     pub fn stage_times(&self) -> StageTimes {
         self.stages
@@ -554,7 +581,40 @@ impl Detector {
             &self.params,
         )?;
         let t_measure = t0.elapsed();
-        let centres: Vec<[f64; 2]> = plants.iter().map(|p| p.center_px).collect();
+        // A rim fitted around bare soil is an empty pot, whatever canopy
+        // region proposed it (a neighbour's leaves beside it; see
+        // `pot::BARE_CANOPY_MAX`).
+        let mut bare: Vec<EmptyPot> = Vec::new();
+        {
+            let canopy = masks.canopy.data_bytes()?;
+            let small = self.small.data_bytes()?;
+            let size = (masks.canopy.cols() as usize, masks.canopy.rows() as usize);
+            plants.retain(|p| match p.pot_radius_px {
+                Some(rr)
+                    if pot::is_bare_pot(
+                        canopy,
+                        small,
+                        size,
+                        measure::full_to_work((sx, sy), p.center_px),
+                        rr / s,
+                    ) =>
+                {
+                    bare.push(EmptyPot {
+                        center_px: p.center_px,
+                        radius_px: rr,
+                        confidence: p.confidence,
+                    });
+                    false
+                }
+                _ => true,
+            });
+        }
+        // Taken for the empty-pot searches: the plants and the bare pots.
+        let centres: Vec<[f64; 2]> = plants
+            .iter()
+            .map(|p| p.center_px)
+            .chain(bare.iter().map(|e| e.center_px))
+            .collect();
         let mut empty_pots = pot::empty_pots(
             edges,
             &self.small,
@@ -590,6 +650,7 @@ impl Detector {
             )?;
             empty_pots.extend(at_nodes);
         }
+        empty_pots.extend(bare);
         plants.sort_by(|a, b| {
             let row = |p: &PlantDetection| (p.center_px[1] / (2.0 * r_work * s)).round();
             row(a)
@@ -1007,6 +1068,37 @@ mod tests {
             probed.0 > blob.0 + 0.15,
             "probed {probed:?} against the blob estimate {blob:?}"
         );
+    }
+
+    #[test]
+    fn a_detector_given_new_parameters_reads_as_a_new_one_and_refuses_bad_ones() {
+        // Frames of two sizes, read by one detector whose parameters change
+        // between them (as over a folder of images with their own poses),
+        // and by a new detector each: the same plants.
+        let small = frame(600, 420, &grid(2, 3, 170, 70), &[]).unwrap();
+        let large = frame(800, 600, &grid(3, 4, 180, 75), &[]).unwrap();
+        let at = |r: f64| DetectParams {
+            pot_radius_px: Some(r),
+            ..Default::default()
+        };
+        let centres =
+            |d: &FrameDetections| d.plants.iter().map(|p| p.center_px).collect::<Vec<_>>();
+        let mut slot = None;
+        for (img, r) in [(&large, 42.0), (&small, 40.0), (&large, 42.0)] {
+            let got = Detector::reuse(&mut slot, at(r))
+                .unwrap()
+                .detect(img)
+                .unwrap();
+            let fresh = Detector::new(at(r)).unwrap().detect(img).unwrap();
+            assert!(!got.plants.is_empty());
+            assert_eq!(centres(&got), centres(&fresh));
+            assert_eq!(got.pot_radius_px_used, fresh.pot_radius_px_used);
+        }
+        // Bad parameters: refused by name, the detector's own unchanged.
+        let kept = slot.as_mut().unwrap();
+        let err = kept.set_params(at(-3.0)).unwrap_err().to_string();
+        assert!(err.contains("pot_radius_px"), "{err}");
+        assert_eq!(kept.params().pot_radius_px, Some(42.0));
     }
 
     #[test]

@@ -67,6 +67,8 @@ pub fn run(a: EvalArgs) -> anyhow::Result<ExitCode> {
     let bar = progress(images.len() as u64, "eval");
     let mut frames: Vec<FrameEval> = Vec::new();
     let mut failed = 0;
+    // One detector over the frames, its parameters set per frame.
+    let mut det: Option<Detector> = None;
     for img in &images {
         bar.inc(1);
         let gt_path = sidecar_path(img);
@@ -115,7 +117,7 @@ pub fn run(a: EvalArgs) -> anyhow::Result<ExitCode> {
             p.laser_beam_px = m.beam_segment(gt.bench_x - 40.0, gt.bench_x + 400.0);
             m.apply_view(&mut p, &patterns);
         }
-        let mut det = Detector::new(p).map_err(|e| input_error(e.to_string()))?;
+        let det = Detector::reuse(&mut det, p).map_err(|e| input_error(e.to_string()))?;
         let d = match det.detect_with_reference(&frame, off.as_ref()) {
             Ok(d) => d,
             Err(e) => {

@@ -1042,6 +1042,32 @@ pub fn rim_candidates(small: &Mat, r: f64) -> Result<Vec<(f64, f64, f64)>, Detec
 /// The rim octants an empty pot needs where a Hough circle proposed it.
 pub const EMPTY_POT_OCTANTS: u32 = 5;
 
+/// A pot whose rim was fitted is bare (an empty pot, not a plant) when the
+/// disc of half its rim radius holds no more than [`BARE_CANOPY_MAX`] of
+/// canopy and at least [`BARE_SOIL_MIN`] of soil: a plant's crown covers
+/// its pot's middle. Over the fixtures and sixteen other sets (3,581
+/// rim-fitted plants), 14 of the 28 reported on an empty pot had a middle
+/// so bare, and no true plant did (one did at 3 % of canopy and 80 % of
+/// soil; at 90 % of soil, 13 of the 14).
+pub const BARE_CANOPY_MAX: f64 = 0.01;
+/// The least share of soil in a bare pot's middle (see [`BARE_CANOPY_MAX`]).
+pub const BARE_SOIL_MIN: f64 = 0.8;
+
+/// Whether the pot of centre `c` and rim radius `r` (working px) is bare
+/// (see [`BARE_CANOPY_MAX`]) in the working frame `small` (BGR) with its
+/// canopy mask `canopy` (`w` x `h`).
+pub fn is_bare_pot(
+    canopy: &[u8],
+    small: &[u8],
+    (w, h): (usize, usize),
+    c: (f64, f64),
+    r: f64,
+) -> bool {
+    let inner = 0.5 * r;
+    disc_share(w, h, c, inner, |i| canopy[i] != 0) <= BARE_CANOPY_MAX
+        && disc_share(w, h, c, inner, |i| is_soil(small, i)) >= BARE_SOIL_MIN
+}
+
 /// Empty pots: candidates (`circles`: centre and radius, working px, such
 /// as the rim candidates of [`rim_candidates`], each confirmed by a rim
 /// fit over `min_octants` octants on the frame's rim edges) with almost
@@ -1179,6 +1205,42 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn a_pot_is_bare_only_with_soil_and_no_canopy_in_its_middle() {
+        // A 60 x 60 working frame: a pot of rim radius 20 px at (30, 30)
+        // full of peat (BGR 30, 50, 75) on a grey bench.
+        let (w, h) = (60usize, 60usize);
+        let mut small = vec![110u8; 3 * w * h];
+        for y in 0..h {
+            for x in 0..w {
+                if (x as f64 - 30.0).hypot(y as f64 - 30.0) < 18.0 {
+                    small[3 * (y * w + x)..3 * (y * w + x) + 3].copy_from_slice(&[30, 50, 75]);
+                }
+            }
+        }
+        let mut canopy = vec![0u8; w * h];
+        let bare =
+            |canopy: &[u8], small: &[u8]| is_bare_pot(canopy, small, (w, h), (30.0, 30.0), 20.0);
+        assert!(bare(&canopy, &small));
+        // A neighbour's leaf over the rim but not over the middle: bare.
+        for y in 5..14 {
+            for x in 20..40 {
+                canopy[y * w + x] = 255;
+            }
+        }
+        assert!(bare(&canopy, &small));
+        // A crown over the middle: a plant.
+        for y in 27..33 {
+            for x in 27..33 {
+                canopy[y * w + x] = 255;
+            }
+        }
+        assert!(!bare(&canopy, &small));
+        // No soil in the middle (the bench seen through a pot): not bare.
+        let bench = vec![110u8; 3 * w * h];
+        assert!(!bare(&vec![0u8; w * h], &bench));
     }
 
     #[test]
