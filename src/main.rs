@@ -56,6 +56,12 @@ enum Command {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    if !matches!(
+        cli.command,
+        Command::Sim(_) | Command::Motion(_) | Command::Demo(_)
+    ) {
+        quiet_on_closed_pipe();
+    }
     init_tracing(&cli.log);
     let result = match cli.command {
         Command::Robot(a) => cli::robot::run(a),
@@ -86,4 +92,19 @@ fn init_tracing(filter: &str) {
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
         .init();
+}
+
+/// A command whose output is read by another (`serra detect --json | head`)
+/// ends quietly when that reader goes away, as Unix tools do: SIGPIPE's
+/// default action, where Rust's runtime ignores the signal and `println!`
+/// then panics on the broken pipe. Not for the commands that hold a link
+/// or a cell for long (`sim`, `motion`, `demo`): they take a closed peer as
+/// an error, report it and stop the arm.
+fn quiet_on_closed_pipe() {
+    #[cfg(unix)]
+    // SAFETY: `signal` only sets the disposition of SIGPIPE, at start-up,
+    // before any other thread exists; SIG_DFL is a valid disposition.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
 }
