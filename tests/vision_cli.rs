@@ -247,10 +247,11 @@ fn eval_refuses_a_missing_folder_and_scores_the_committed_fixtures() {
     // (2026-12-22, with the pallets' patterns as the grid under closed
     // canopies: recall 0.981, precision 0.984, centre median 6.8 mm, 2.6
     // mm where the rim was fitted, canopy radius 3.0 %; before them 0.946,
-    // 0.965, 7.1 mm and 3.7 %; see docs/vision.md); the laser spot meets
+    // 0.965, 7.1 mm and 3.7 %; with the nodes of a pattern judged by their
+    // whole disc, recall 0.987; see docs/vision.md); the laser spot meets
     // its target.
     assert!(s["laser_err_px"]["median"].as_f64().unwrap() <= 0.5, "{s}");
-    assert!(s["recall"].as_f64().unwrap() >= 0.97, "{s}");
+    assert!(s["recall"].as_f64().unwrap() >= 0.98, "{s}");
     // Flowers counted within one of the truth on the median (1 measured),
     // exactly on 46.7 % of the plants (40.4 % before one flower's blob was
     // capped, see `measure::FLOWER_RADIUS_MAX`).
@@ -271,15 +272,17 @@ fn eval_refuses_a_missing_folder_and_scores_the_committed_fixtures() {
     let fitted = &s["centre_err_mm_rim_fitted"];
     assert!(fitted["n"].as_u64().unwrap() >= 150, "{s}");
     assert!(fitted["median"].as_f64().unwrap() <= 3.5, "{s}");
-    assert!(s["precision"].as_f64().unwrap() >= 0.975, "{s}");
+    // Precision 0.990 since rims fitted around bare soil are empty pots
+    // (0.984 before).
+    assert!(s["precision"].as_f64().unwrap() >= 0.985, "{s}");
     assert!(s["centre_err_mm"]["median"].as_f64().unwrap() <= 7.5, "{s}");
     assert!(
         s["canopy_radius_err_pct"]["median"].as_f64().unwrap() <= 4.0,
         "{s}"
     );
-    // Empty pots: 30 of 41 found, 2 false (27 and 2 before the grid's
-    // nodes were searched for them).
-    assert!(s["empty_found"].as_u64().unwrap() >= 29, "{s}");
+    // Empty pots: 32 of 41 found, 2 false (27 and 2 before the grid's
+    // nodes were searched for them, 30 and 2 before the bare rims).
+    assert!(s["empty_found"].as_u64().unwrap() >= 31, "{s}");
     assert!(s["empty_false"].as_u64().unwrap() <= 3, "{s}");
 }
 
@@ -544,4 +547,44 @@ fn bench_times_detector_and_baseline_per_frame_and_over_the_folder() {
     for want in ["per frame (median)", "over the folder", "farmbot baseline"] {
         assert!(text.contains(want), "no {want:?} in:\n{text}");
     }
+}
+
+#[test]
+fn a_reader_that_stops_early_ends_serra_detect_quietly() {
+    // `serra detect --json | head`: the JSON of the committed fixtures
+    // (about 300 kB) is far more than a pipe holds, so serra is still
+    // writing when its reader goes away; it must end without a panic.
+    use std::io::Read;
+    use std::process::{Command, Stdio};
+    let fixtures = root().join("fixtures/images");
+    if !fixtures.is_dir() {
+        eprintln!("skipping: {} is absent", fixtures.display());
+        return;
+    }
+    let cam = root().join("fixtures/camera.toml");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_serra"))
+        .args(["detect", "--json", "--camera"])
+        .arg(&cam)
+        .arg(&fixtures)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("run serra");
+    let mut head = [0u8; 16];
+    child
+        .stdout
+        .take()
+        .expect("stdout")
+        .read_exact(&mut head)
+        .expect("the start of the JSON");
+    // The reader is gone (its end of the pipe dropped above).
+    let out = child.wait_with_output().expect("serra ends");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        head.starts_with(b"["),
+        "{:?}",
+        String::from_utf8_lossy(&head)
+    );
+    assert!(!err.contains("panicked"), "{err}");
+    assert_ne!(out.status.code(), Some(101), "{err}");
 }
