@@ -77,6 +77,7 @@ pub fn run(a: BenchArgs) -> anyhow::Result<ExitCode> {
     let bar = progress((2 * reps * frames.len()) as u64, "bench");
     let (mut ours, mut base) = (Vec::new(), Vec::new());
     let mut plants = (0usize, 0usize);
+    let mut stages: Vec<Vec<f64>> = vec![Vec::new(); detect::StageTimes::default().named().len()];
     let mut dets = frames
         .iter()
         .map(|(_, p)| Detector::new(p.clone()))
@@ -87,6 +88,9 @@ pub fn run(a: BenchArgs) -> anyhow::Result<ExitCode> {
             let t = Instant::now();
             let d = det.detect(f)?;
             ours.push(t.elapsed().as_secs_f64() * 1e3);
+            for (v, (_, ms)) in stages.iter_mut().zip(det.stage_times().named()) {
+                v.push(ms);
+            }
             plants.0 += d.plants.len();
             bar.inc(1);
             let t = Instant::now();
@@ -108,6 +112,13 @@ pub fn run(a: BenchArgs) -> anyhow::Result<ExitCode> {
         mb / mo,
         sum_b / sum_o
     );
+    let names = detect::StageTimes::default().named();
+    let stage_line: Vec<String> = names
+        .iter()
+        .zip(stages)
+        .map(|((name, _), v)| format!("{name} {:.2}", median(v)))
+        .collect();
+    println!("stages (median ms) {}", stage_line.join(", "));
     println!(
         "plants per frame   serra {:.1}, baseline {:.1}",
         plants.0 as f64 / (reps * frames.len()) as f64,
