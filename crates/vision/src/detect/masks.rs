@@ -699,6 +699,16 @@ pub fn otsu_above(values: &[u8], from: usize) -> f64 {
     (from + arg) as f64 + 0.5
 }
 
+/// The radius (working px) of the closing of the leaf pixels before their
+/// opening: the silver marbling and the dark green of a marbled leaf, area
+/// averaged to working resolution, leave a leaf's pixels in specks a pixel
+/// or two apart, which the opening dropped with the whole plant. Over the
+/// fixtures / five standard / five held-out sets of 50 (2026-12-22),
+/// plants found 312 / 1670 / 1606 -> 311 / 1677 / 1621 for false plants 3
+/// / 29 / 35 -> 4 / 35 / 39; a radius of 2 found fewer held-out plants
+/// (1611) for more false ones (51).
+const LEAF_CLOSE_RADIUS: i32 = 1;
+
 /// Leaf, flower and canopy masks of a working-resolution BGR frame.
 pub fn compute(small: &Mat, p: &DetectParams) -> Result<Masks, DetectError> {
     // Excess green finds green; CIELAB a* tells leaf green from the dull
@@ -708,6 +718,10 @@ pub fn compute(small: &Mat, p: &DetectParams) -> Result<Masks, DetectError> {
     let (lightness, g8, chroma_p90) = lightness_and_greenness(small)?;
     let g_otsu = otsu_above(g8.data_bytes()?, 0).max(greenness_floor(chroma_p90));
     let leaf = leaf_pixels(small, &g8, exg_to_u8(p.exg_floor), g_otsu)?;
+    // Marbled leaves (silver rings on dark green) break up at working
+    // resolution into specks that the opening below would drop: closed
+    // first (see `LEAF_CLOSE_RADIUS`).
+    let leaf = morph(&leaf, imgproc::MORPH_CLOSE, LEAF_CLOSE_RADIUS)?;
     let leaf = morph(&leaf, imgproc::MORPH_OPEN, 1)?;
     // Green plastic pots are as green as leaves; their rims and walls are
     // rings a few pixels thin. Leaf components with no part thicker than a
