@@ -69,7 +69,9 @@ pub struct FrameEval {
     pub empty_px: Vec<[f64; 2]>,
     /// The pot grid the detector fitted, when it fitted one.
     pub pot_grid: Option<crate::detect::lattice::Lattice>,
-    /// The detections matched to no plant (u, v px).
+    /// The false positives (u, v px): the detections matched to no plant,
+    /// and those matched to an empty pot (a plant reported where there is
+    /// none), in the detections' order.
     pub false_px: Vec<[f64; 2]>,
 }
 
@@ -147,6 +149,8 @@ pub fn evaluate_frame(d: &FrameDetections, gt: &GroundTruth, robot: &RobotModel)
     // The truth's free runs from the detector's default smallest gap.
     let min_gap = crate::detect::DetectParams::default().min_free_gap_deg;
     let mut det_used = vec![false; d.plants.len()];
+    // Detections matched to an empty pot: false, though matched.
+    let mut on_empty = vec![false; d.plants.len()];
     let mut gt_used = vec![false; gt.plants.len()];
     for (dist, i, j) in pairs {
         if det_used[i] || gt_used[j] {
@@ -158,6 +162,7 @@ pub fn evaluate_frame(d: &FrameDetections, gt: &GroundTruth, robot: &RobotModel)
         let p = &d.plants[i];
         if t.empty {
             e.false_positives += 1;
+            on_empty[i] = true;
             continue;
         }
         if !t.in_view {
@@ -209,8 +214,8 @@ pub fn evaluate_frame(d: &FrameDetections, gt: &GroundTruth, robot: &RobotModel)
     e.false_px = d
         .plants
         .iter()
-        .zip(&det_used)
-        .filter(|(_, u)| !**u)
+        .zip(det_used.iter().zip(&on_empty))
+        .filter(|(_, (used, empty))| !**used || **empty)
         .map(|(p, _)| p.center_px)
         .collect();
     e.pot_grid = d.pot_grid;
@@ -459,6 +464,56 @@ mod tests {
         let s = Stats::of(&[3.0, 1.0, 2.0, 10.0, 4.0]);
         assert_eq!((s.n, s.median, s.max), (5, 3.0, 10.0));
         assert!(Stats::of(&[]).median.is_nan());
+    }
+
+    #[test]
+    fn every_false_positive_is_listed_with_its_position() {
+        // A committed fixture's truth; detections at a plant's pot, at an
+        // empty pot's and on the bench far from every pot.
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/images");
+        let gt = GroundTruth::from_file(&dir.join("img_0002.json")).unwrap();
+        let empty = gt.plants.iter().find(|t| t.empty && t.in_view).unwrap();
+        let plant = gt.plants.iter().find(|t| !t.empty && t.in_view).unwrap();
+        let far = (0..gt.width)
+            .step_by(8)
+            .flat_map(|u| {
+                (0..gt.height)
+                    .step_by(8)
+                    .map(move |v| [f64::from(u), f64::from(v)])
+            })
+            .find(|q| {
+                gt.plants.iter().all(|t| {
+                    let d = (q[0] - t.pot_centre_px[0]).hypot(q[1] - t.pot_centre_px[1]);
+                    d > 2.0 * t.canopy_radius_px.max(t.pot_radius_px)
+                })
+            })
+            .expect("bench far from every pot");
+        let at = |c: [f64; 2]| crate::detect::PlantDetection {
+            center_px: c,
+            pot_radius_px: None,
+            canopy_center_px: c,
+            canopy_radius_px: 40.0,
+            canopy_area_px: 5000.0,
+            outline: Vec::new(),
+            flowers: 0,
+            free_directions_deg: Vec::new(),
+            confidence: 0.5,
+            clipped: false,
+        };
+        let d = FrameDetections {
+            width: gt.width,
+            height: gt.height,
+            pot_radius_px_used: plant.pot_radius_px,
+            plants: vec![at(plant.pot_centre_px), at(empty.pot_centre_px), at(far)],
+            empty_pots: Vec::new(),
+            laser_spot: None,
+            pot_grid: None,
+            mesh: None,
+        };
+        let e = evaluate_frame(&d, &gt, &RobotModel::nominal());
+        assert_eq!((e.true_positives, e.false_positives), (1, 2));
+        assert_eq!(e.false_px, vec![empty.pot_centre_px, far]);
+        assert_eq!(e.false_px.len(), e.false_positives);
     }
 
     #[test]
