@@ -251,7 +251,8 @@ fn eval_refuses_a_missing_folder_and_scores_the_committed_fixtures() {
     // whole disc, recall 0.987; with marbled leaves closed before their
     // opening, recall 0.984, precision 0.987, canopy radius 3.98 %, where
     // five standard and five held-out sets gained 22 plants for 10 false
-    // ones; see docs/vision.md); the laser spot meets its target.
+    // ones; with the canopy's far sectors and thin strays left out of its
+    // radius, 3.05 %; see docs/vision.md); the laser spot meets its target.
     assert!(s["laser_err_px"]["median"].as_f64().unwrap() <= 0.5, "{s}");
     assert!(s["recall"].as_f64().unwrap() >= 0.98, "{s}");
     // Flowers counted within one of the truth on the median (1 measured),
@@ -279,7 +280,7 @@ fn eval_refuses_a_missing_folder_and_scores_the_committed_fixtures() {
     assert!(s["precision"].as_f64().unwrap() >= 0.985, "{s}");
     assert!(s["centre_err_mm"]["median"].as_f64().unwrap() <= 7.5, "{s}");
     assert!(
-        s["canopy_radius_err_pct"]["median"].as_f64().unwrap() <= 4.5,
+        s["canopy_radius_err_pct"]["median"].as_f64().unwrap() <= 4.0,
         "{s}"
     );
     // Empty pots: 31 of 41 found, 1 false (27 and 2 before the grid's

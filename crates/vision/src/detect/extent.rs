@@ -42,13 +42,34 @@ pub const RIM_BAND: f64 = 0.1;
 /// Rays sampled on a rim's circle by [`is_green_rim`].
 const RIM_RAYS: usize = 64;
 
-/// Mean of the sector extents, empty sectors filled from their neighbours
-/// (a star-shaped outline's gaps); `None` when every sector is empty.
+/// A sector whose extent is over this many times the median of the
+/// sectors' is taken for empty (and filled from its neighbours, see
+/// [`mean_extent`]): what reaches that far about a plant is most often
+/// not its leaves (a neighbour's leaf or flower in its region, the
+/// bench's strands), and an empty run of sectors beside it was filled
+/// with it. Median canopy-radius error on the fixtures / five standard /
+/// five held-out sets of 50 / two of each at 1280 x 960 (2026-12-22, with
+/// [`measured_pixels`]): 3.57 / 5.59 / 4.15 / 5.92 / 3.42 % without it,
+/// 3.05 / 4.82 / 3.78 / 5.08 / 3.26 % at 1.5 (1.4: 2.87 / 4.76 / 3.76 %;
+/// 1.7: 3.57 / 5.16 / 3.83 %; 2: 3.57 / 5.38 / 4.09 %). The median signed
+/// error 1.0 / 1.4 / -0.3 % -> 0.2 / 0.1 / -1.1 %: leaves that do reach
+/// so far are cut too, less often.
+pub const SECTOR_OUTLIER: f64 = 1.5;
+
+/// Mean of the sector extents, empty sectors (and those over
+/// [`SECTOR_OUTLIER`] times the median) filled from their neighbours (a
+/// star-shaped outline's gaps); `None` when every sector is empty.
 pub fn mean_extent(ext: &[f64; SECTORS]) -> Option<f64> {
     if ext.iter().all(|e| *e <= 0.0) {
         return None;
     }
     let mut e = *ext;
+    let mut filled: Vec<f64> = e.iter().copied().filter(|v| *v > 0.0).collect();
+    filled.sort_by(f64::total_cmp);
+    let far = SECTOR_OUTLIER * filled[filled.len() / 2];
+    for v in e.iter_mut().filter(|v| **v > far) {
+        *v = 0.0;
+    }
     while e.iter().any(|v| *v <= 0.0) {
         let prev = e;
         for b in 0..SECTORS {
@@ -167,6 +188,53 @@ pub fn is_green_rim(canopy: &[u8], thick: &[u8], (w, h): (usize, usize), rim: Ri
     seen > 0 && thin as f64 >= GREEN_RIM_SHARE * seen as f64
 }
 
+/// The pixels of a plant's region (`labels == label` on the canopy) in the
+/// box `(x0, y0)..=(x1, y1)` of a `w`-wide frame that its extent is
+/// measured on, row-major over the box: those 8-connected, within the
+/// region, to a thick canopy pixel (`thick`: the canopy opened by
+/// [`THIN_RADIUS_PX`]). Thin strays (a mesh bench's leftover strands, a
+/// rim's ring) are left out: the extent is the farthest pixel per sector,
+/// and one stray raises its sector. Median canopy-radius error on the
+/// fixtures / five standard / five held-out sets 3.98 / 5.76 / 4.17 ->
+/// 3.57 / 5.59 / 4.15 % (2026-12-22), nothing else changed.
+pub fn measured_pixels(
+    labels: &[i32],
+    canopy: &[u8],
+    thick: &[u8],
+    label: i32,
+    (x0, y0, x1, y1): (usize, usize, usize, usize),
+    w: usize,
+) -> Vec<bool> {
+    let (bw, bh) = (x1 + 1 - x0, y1 + 1 - y0);
+    let at = |bx: usize, by: usize| (y0 + by) * w + x0 + bx;
+    let inside = |i: usize| labels[i] == label && canopy[i] != 0;
+    let mut keep = vec![false; bw * bh];
+    let mut stack = Vec::new();
+    for by in 0..bh {
+        for bx in 0..bw {
+            let i = at(bx, by);
+            if keep[by * bw + bx] || thick[i] == 0 || !inside(i) {
+                continue;
+            }
+            // A thick pixel not yet reached: its whole part, by a flood.
+            keep[by * bw + bx] = true;
+            stack.push((bx, by));
+            while let Some((cx, cy)) = stack.pop() {
+                for ny in cy.saturating_sub(1)..=(cy + 1).min(bh - 1) {
+                    for nx in cx.saturating_sub(1)..=(cx + 1).min(bw - 1) {
+                        let k = ny * bw + nx;
+                        if !keep[k] && inside(at(nx, ny)) {
+                            keep[k] = true;
+                            stack.push((nx, ny));
+                        }
+                    }
+                }
+            }
+        }
+    }
+    keep
+}
+
 #[cfg(test)]
 mod tests {
     use super::super::masks;
@@ -181,6 +249,48 @@ mod tests {
         let mut ext = [0.0; SECTORS];
         ext[0] = 10.0;
         assert_eq!(mean_extent(&ext), Some(10.0));
+    }
+
+    #[test]
+    fn a_sector_far_beyond_the_others_is_not_the_plants() {
+        // Every sector at 50 px but a run of eight empty ones and, beside
+        // it, one at 200 px (a neighbour's leaf in the region): the far
+        // one is dropped and the run filled from the sectors at 50.
+        let mut ext = [50.0; SECTORS];
+        for e in &mut ext[10..18] {
+            *e = 0.0;
+        }
+        ext[18] = 200.0;
+        assert_eq!(mean_extent(&ext), Some(50.0));
+        // Up to SECTOR_OUTLIER times the median, a long leaf counts.
+        ext[18] = 0.99 * SECTOR_OUTLIER * 50.0;
+        let m = mean_extent(&ext).unwrap();
+        assert!(m > 50.0, "{m}");
+    }
+
+    #[test]
+    fn thin_strays_of_a_region_are_not_measured() {
+        // A region (label 3) of a thick leaf disc and, apart from it, a
+        // thin strand (a mesh bench's leftover) on the canopy; a pixel of
+        // another region beside the disc.
+        let (w, h) = (60usize, 40usize);
+        let mut canopy = ring_mask(w, h, 0.0, 0.0, (15.0, 20.0, 8.0));
+        for x in 35..58 {
+            canopy[20 * w + x] = 255;
+        }
+        let mut labels = vec![3i32; w * h];
+        labels[20 * w + 24] = 4;
+        canopy[20 * w + 24] = 255;
+        let thick = opened(&canopy, w, h);
+        let keep = measured_pixels(&labels, &canopy, &thick, 3, (0, 0, w - 1, h - 1), w);
+        let kept = |x: usize, y: usize| keep[y * w + x];
+        assert!(kept(15, 20) && kept(22, 20), "the leaf disc is measured");
+        assert!(!kept(40, 20) && !kept(57, 20), "the strand is not");
+        assert!(!kept(24, 20), "nor another region's pixel");
+        assert!(!kept(2, 2), "nor the bench");
+        // A box in the frame: the same pixels, row-major over the box.
+        let boxed = measured_pixels(&labels, &canopy, &thick, 3, (5, 10, 29, 30), w);
+        assert!(boxed[10 * 25 + 10] && !boxed[0]);
     }
 
     /// A `w` x `h` mask with a ring of width `width` at radius `r` about

@@ -296,10 +296,17 @@ pub fn measure_all(
         let green_rim =
             extent::green_rim(canopy, thick, (w, h), (cwx, cwy), pot_r.map(|pr| pr / s));
         let mut ext = extent::SectorExtents::new((ax, ay), green_rim);
-        for y in a.y0.max(0) as usize..=a.y1 as usize {
-            for x in a.x0.max(0) as usize..=a.x1 as usize {
-                let i = y * w + x;
-                if labels[i] == label && canopy[i] != 0 {
+        let bx = (
+            a.x0.max(0) as usize,
+            a.y0.max(0) as usize,
+            a.x1 as usize,
+            a.y1 as usize,
+        );
+        let measured = extent::measured_pixels(labels, canopy, thick, label, bx, w);
+        let bw = bx.2 + 1 - bx.0;
+        for y in bx.1..=bx.3 {
+            for x in bx.0..=bx.2 {
+                if measured[(y - bx.1) * bw + x - bx.0] {
                     ext.add(x as f64, y as f64);
                 }
             }
