@@ -1,11 +1,15 @@
-//! The whole per-frame pipeline (masks, split, measures, rim fit, empty
-//! pots, laser spot) at 1280 x 960 on one thread, against the FarmBot-style
-//! baseline (median blur 15, HSV in-range, closing, contours) on the same
-//! frame. Frames: `fixtures/images/*.jpg` scaled to 1280 x 960 when present,
-//! else a synthetic pallet. As `serra detect` does with a camera file and a
-//! pose, each fixture's detector searches the laser spot near the image of
-//! the beam (from the frame's ground-truth camera and pose: the camera
-//! model and the commands, never the spot itself).
+//! The whole per-frame pipeline (masks, split, measures, rim fit, hidden
+//! plants, empty pots, laser spot) at 1280 x 960 on one thread, against
+//! the FarmBot-style baseline (median blur 15, HSV in-range, closing,
+//! contours) on the same frame. Frames: the images of `SERRA_BENCH_FRAMES`
+//! (a folder of renders at 1280 x 960 with their ground truth, such as
+//! `serra fixtures generate --width 1280 --height 960` writes) when set,
+//! else `fixtures/images/*.jpg` scaled to 1280 x 960, else a synthetic
+//! pallet. Each frame's detector is set up as `serra detect --camera` sets
+//! it, from the frame's ground-truth camera and pose (the camera model and
+//! the commands, never the truth's plants or spot): the pot radius at the
+//! rim plane, the image of the laser beam, the parallax prior and the
+//! image bases of the cell's pallet patterns.
 //!
 //! Before criterion's runs, a table of the median time of each stage of
 //! the pipeline and of the whole frame, the baseline's median and their
@@ -18,77 +22,105 @@ use opencv::imgproc;
 use opencv::prelude::*;
 use serra_vision::detect::{self, baseline, DetectParams, Detector};
 
-type Beam = Option<([f64; 2], [f64; 2])>;
+/// The frames' size.
+const SIZE: (i32, i32) = (1280, 960);
 
-/// The image of the laser beam between 40 mm under and 400 mm over the
-/// bench, scaled by `k` (the upscaling of the frame).
-fn beam_of(jpg: &std::path::Path, k: f64) -> Beam {
-    let gt =
-        serra_vision::ground_truth::GroundTruth::from_file(&jpg.with_extension("json")).ok()?;
+/// The pot rim diameter (mm) and height above the bench (mm) the detector
+/// expects, as `serra vision eval` defaults them.
+const POT_DIAMETER_MM: f64 = 130.0;
+const POT_HEIGHT_MM: f64 = 110.0;
+
+/// A frame's detector parameters as `serra detect --camera` sets them,
+/// from the ground truth beside `jpg` (its camera scaled to the frame);
+/// the defaults with the nominal 1280 x 960 pot radius when there is none.
+fn params_of(jpg: &std::path::Path) -> DetectParams {
+    let nominal = DetectParams {
+        pot_radius_px: Some(112.0),
+        ..Default::default()
+    };
+    let Ok(gt) = serra_vision::ground_truth::GroundTruth::from_file(&jpg.with_extension("json"))
+    else {
+        return nominal;
+    };
+    let cam = gt.camera.scaled_to(SIZE.0 as u32, SIZE.1 as u32);
     let robot = serra_motion::RobotModel::nominal();
-    let view = gt.camera.view_for_commands(&robot, gt.pose.commands).ok()?;
+    let Ok(view) = cam.view_for_commands(&robot, gt.pose.commands) else {
+        return nominal;
+    };
+    let rim_x = gt.bench_x + POT_HEIGHT_MM;
+    let mut p = nominal;
+    let s = view.mm_per_px(rim_x);
+    if s.is_finite() && s > 0.0 {
+        p.pot_radius_px = Some(0.5 * POT_DIAMETER_MM / s);
+    }
     let ray = view.laser_ray();
     let end = |x: f64| {
-        let (_, p) = ray.hit_plane_x(x)?;
-        let q = view.project_vec(&p)?;
-        Some([q[0] * k, q[1] * k])
+        let (_, q) = ray.hit_plane_x(x)?;
+        view.project_vec(&q)
     };
-    Some((end(gt.bench_x - 40.0)?, end(gt.bench_x + 400.0)?))
+    p.laser_beam_px = end(gt.bench_x - 40.0).zip(end(gt.bench_x + 400.0));
+    detect::parallax::apply_view(&mut p, &view, rim_x, &serra_vision::pallet::POT_GRIDS);
+    p
 }
 
-fn frames() -> Vec<(Mat, Beam)> {
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/images");
+fn frames() -> Vec<(Mat, DetectParams)> {
+    let dir = std::env::var_os("SERRA_BENCH_FRAMES")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| {
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/images")
+        });
     let mut out = Vec::new();
     if let Ok(rd) = std::fs::read_dir(&dir) {
         let mut paths: Vec<_> = rd
             .filter_map(|e| e.ok().map(|e| e.path()))
             .filter(|p| p.extension().and_then(|e| e.to_str()) == Some("jpg"))
+            .filter(|p| !p.to_string_lossy().contains("_laser_off"))
             .collect();
         paths.sort();
         for p in paths.into_iter().take(8) {
-            if let Ok(m) = detect::read_image(&p) {
-                let beam = beam_of(&p, 1280.0 / f64::from(m.cols().max(1)));
-                let mut big = Mat::default();
-                if imgproc::resize(
+            let Ok(m) = detect::read_image(&p) else {
+                continue;
+            };
+            let mut big = Mat::default();
+            let sized = if (m.cols(), m.rows()) == SIZE {
+                Ok(m)
+            } else {
+                imgproc::resize(
                     &m,
                     &mut big,
-                    Size::new(1280, 960),
+                    Size::new(SIZE.0, SIZE.1),
                     0.0,
                     0.0,
                     imgproc::INTER_LINEAR,
                 )
-                .is_ok()
-                {
-                    out.push((big, beam));
-                }
+                .map(|_| big)
+            };
+            if let Ok(frame) = sized {
+                out.push((frame, params_of(&p)));
             }
         }
     }
     if out.is_empty() {
         eprintln!(
-            "no fixtures in {}: benchmarking a synthetic frame",
+            "no frames in {}: benchmarking a synthetic frame",
             dir.display()
         );
         out.push((
-            detect::synthetic::pallet(1280, 960).expect("synthetic frame"),
-            None,
+            detect::synthetic::pallet(SIZE.0, SIZE.1).expect("synthetic frame"),
+            DetectParams {
+                pot_radius_px: Some(112.0),
+                ..Default::default()
+            },
         ));
     }
+    eprintln!("{} frames of {}", out.len(), dir.display());
     out
 }
 
-fn detectors(frames: &[(Mat, Beam)]) -> Vec<Detector> {
-    // The nominal camera at 1280 x 960: 65 mm rims at about 0.58 mm/px.
+fn detectors(frames: &[(Mat, DetectParams)]) -> Vec<Detector> {
     frames
         .iter()
-        .map(|(_, beam)| {
-            Detector::new(DetectParams {
-                pot_radius_px: Some(112.0),
-                laser_beam_px: *beam,
-                ..Default::default()
-            })
-            .expect("valid parameters")
-        })
+        .map(|(_, p)| Detector::new(p.clone()).expect("valid parameters"))
         .collect()
 }
 
@@ -99,7 +131,7 @@ fn median(v: Vec<f64>) -> f64 {
 
 /// Median per stage and per frame over `passes` passes (after one warm-up
 /// pass), and the baseline's median over the same frames.
-fn stage_table(frames: &[(Mat, Beam)], passes: usize) {
+fn stage_table(frames: &[(Mat, DetectParams)], passes: usize) {
     let mut dets = detectors(frames);
     for (d, (f, _)) in dets.iter_mut().zip(frames) {
         d.detect(f).expect("detect");
@@ -136,7 +168,7 @@ fn stage_table(frames: &[(Mat, Beam)], passes: usize) {
     println!("  {:<12} {:7.2}x", "ratio", b / t);
 }
 
-fn bench(c: &mut Criterion, frames: &[(Mat, Beam)]) {
+fn bench(c: &mut Criterion, frames: &[(Mat, DetectParams)]) {
     let mut dets = detectors(frames);
     let mut i = 0;
     c.bench_function("serra_detect_1280x960", |b| {
