@@ -206,31 +206,54 @@ pub fn measured_pixels(
     w: usize,
 ) -> Vec<bool> {
     let (bw, bh) = (x1 + 1 - x0, y1 + 1 - y0);
-    let at = |bx: usize, by: usize| (y0 + by) * w + x0 + bx;
-    let inside = |i: usize| labels[i] == label && canopy[i] != 0;
-    let mut keep = vec![false; bw * bh];
-    let mut stack = Vec::new();
+    // The region's canopy over the box (1), its thick pixels (2), with a
+    // border of unset pixels so that the flood needs no bounds tests.
+    let pw = bw + 2;
+    let mut cell = vec![0u8; pw * (bh + 2)];
     for by in 0..bh {
-        for bx in 0..bw {
-            let i = at(bx, by);
-            if keep[by * bw + bx] || thick[i] == 0 || !inside(i) {
-                continue;
+        let row = (y0 + by) * w + x0;
+        let out = &mut cell[(by + 1) * pw + 1..(by + 1) * pw + 1 + bw];
+        for (bx, o) in out.iter_mut().enumerate() {
+            let i = row + bx;
+            if labels[i] == label && canopy[i] != 0 {
+                *o = 1 + u8::from(thick[i] != 0);
             }
-            // A thick pixel not yet reached: its whole part, by a flood.
-            keep[by * bw + bx] = true;
-            stack.push((bx, by));
-            while let Some((cx, cy)) = stack.pop() {
-                for ny in cy.saturating_sub(1)..=(cy + 1).min(bh - 1) {
-                    for nx in cx.saturating_sub(1)..=(cx + 1).min(bw - 1) {
-                        let k = ny * bw + nx;
-                        if !keep[k] && inside(at(nx, ny)) {
-                            keep[k] = true;
-                            stack.push((nx, ny));
-                        }
-                    }
+        }
+    }
+    // Flood from each thick pixel over the region's canopy; 3 marks a
+    // pixel reached.
+    let mut stack = Vec::new();
+    for start in 0..cell.len() {
+        if cell[start] != 2 {
+            continue;
+        }
+        cell[start] = 3;
+        stack.push(start);
+        while let Some(k) = stack.pop() {
+            for n in [
+                k - pw - 1,
+                k - pw,
+                k - pw + 1,
+                k - 1,
+                k + 1,
+                k + pw - 1,
+                k + pw,
+                k + pw + 1,
+            ] {
+                if cell[n] == 1 || cell[n] == 2 {
+                    cell[n] = 3;
+                    stack.push(n);
                 }
             }
         }
+    }
+    let mut keep = Vec::with_capacity(bw * bh);
+    for by in 0..bh {
+        keep.extend(
+            cell[(by + 1) * pw + 1..(by + 1) * pw + 1 + bw]
+                .iter()
+                .map(|c| *c == 3),
+        );
     }
     keep
 }
