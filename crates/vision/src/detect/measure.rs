@@ -361,24 +361,58 @@ pub fn measure_all(
         &found,
     )?);
     join_split_canopies(&mut out, r * s);
-    out.retain(|d| !leaves_over_an_empty_pot(d));
+    out.retain(|d| !leaves_over_an_empty_pot(d, edges.frame_size));
     Ok((out, grid, pattern_grid))
 }
 
 /// Whether a detection is a neighbour's leaves over an empty pot: its rim
-/// was fitted, but its canopy is a sliver (under [`SLIVER_AREA`] pot
-/// areas) whose centre lies off to one side (over [`SLIVER_OFFSET`] rim
-/// radii from the stem); a plant's canopy grows from its stem. On the
-/// fixtures and ten other sets this took 9 false plants off (of 92) and
-/// lost 1 plant, and 4 more empty pots were found; at 0.3 pot areas it lost
-/// 3 plants for the same, at 0.2 it left 4 of the false ones.
-fn leaves_over_an_empty_pot(d: &PlantDetection) -> bool {
+/// was fitted, but its canopy is a sliver (under [`SLIVER_AREA`] of the
+/// pot's area) whose centre lies off to one side (over [`SLIVER_OFFSET`]
+/// rim radii from the pot's middle); a plant's canopy grows from its stem.
+/// On the fixtures and ten other sets this took 9 false plants off (of 92)
+/// and lost 1 plant, and 4 more empty pots were found; at 0.3 pot areas it
+/// lost 3 plants for the same, at 0.2 it left 4 of the false ones. Both are
+/// judged on the part of the pot's disc inside the frame (`frame`: width
+/// and height, full-res px), whose canopy is all that can show: against
+/// the whole disc, a plant whose pot the frame's edge cuts in half read as
+/// a sliver off its stem (4 plants more over eighteen sets, none false,
+/// 2026-12-22).
+fn leaves_over_an_empty_pot(d: &PlantDetection, frame: [f64; 2]) -> bool {
     let Some(r) = d.pot_radius_px.filter(|r| *r > 0.0) else {
         return false;
     };
-    let off =
-        (d.canopy_center_px[0] - d.center_px[0]).hypot(d.canopy_center_px[1] - d.center_px[1]);
-    d.canopy_area_px < SLIVER_AREA * std::f64::consts::PI * r * r && off > SLIVER_OFFSET * r
+    let Some((share, mid)) = disc_in_frame(d.center_px, r, frame) else {
+        return false;
+    };
+    let off = (d.canopy_center_px[0] - mid[0]).hypot(d.canopy_center_px[1] - mid[1]);
+    d.canopy_area_px < SLIVER_AREA * share * std::f64::consts::PI * r * r && off > SLIVER_OFFSET * r
+}
+
+/// The share of the disc of centre `c` and radius `r` (full-res px) inside
+/// a frame of `[width, height]`, and the centroid of that part, sampled
+/// on a grid of `r / 8`; `None` when none of it is inside.
+fn disc_in_frame(c: [f64; 2], r: f64, [fw, fh]: [f64; 2]) -> Option<(f64, [f64; 2])> {
+    const N: i32 = 8;
+    let step = r / f64::from(N);
+    let (mut n, mut inside, mut su, mut sv) = (0usize, 0usize, 0.0, 0.0);
+    for i in -N..=N {
+        for j in -N..=N {
+            if i * i + j * j > N * N {
+                continue;
+            }
+            n += 1;
+            let (u, v) = (c[0] + f64::from(i) * step, c[1] + f64::from(j) * step);
+            if u >= -0.5 && v >= -0.5 && u <= fw - 0.5 && v <= fh - 0.5 {
+                inside += 1;
+                su += u;
+                sv += v;
+            }
+        }
+    }
+    (inside > 0).then(|| {
+        let k = inside as f64;
+        (k / n as f64, [su / k, sv / k])
+    })
 }
 
 /// See [`leaves_over_an_empty_pot`].
@@ -965,7 +999,7 @@ mod tests {
         let sliver = |area: f64, off: f64, rim: bool| {
             let mut d = det(100.0, 100.0, rim, area);
             d.canopy_center_px = [100.0 + off, 100.0];
-            leaves_over_an_empty_pot(&d)
+            leaves_over_an_empty_pot(&d, [640.0, 480.0])
         };
         assert!(sliver(1000.0, 32.0, true));
         // A plant's own canopy: centred on its stem, or large.
@@ -973,6 +1007,27 @@ mod tests {
         assert!(!sliver(2000.0, 32.0, true));
         // No rim: nothing says a pot is there.
         assert!(!sliver(1000.0, 32.0, false));
+    }
+
+    #[test]
+    fn a_plant_whose_pot_the_frame_cuts_is_judged_on_what_shows() {
+        // A rim of 40 px centred on the frame's top edge: half the pot in
+        // view, its canopy's visible half centred 17 px below the stem
+        // with half a full canopy's area.
+        let mut d = det(300.0, -0.5, true, 1200.0);
+        d.canopy_center_px = [300.0, 16.5];
+        d.clipped = true;
+        assert!(!leaves_over_an_empty_pot(&d, [640.0, 480.0]));
+        // The same canopy about a pot wholly in view is a sliver off it.
+        let mut inside = d.clone();
+        inside.center_px = [300.0, 100.0];
+        inside.canopy_center_px = [300.0, 133.0];
+        assert!(leaves_over_an_empty_pot(&inside, [640.0, 480.0]));
+        // The in-frame part of a disc: half of it, centred 4 r / 3 pi in.
+        let (share, mid) = disc_in_frame([300.0, -0.5], 40.0, [640.0, 480.0]).unwrap();
+        assert!((share - 0.5).abs() < 0.05, "{share}");
+        assert!((mid[1] - (-0.5 + 4.0 * 40.0 / (3.0 * std::f64::consts::PI))).abs() < 2.0);
+        assert!(disc_in_frame([300.0, -100.0], 40.0, [640.0, 480.0]).is_none());
     }
 
     #[test]
