@@ -554,7 +554,7 @@ fn bench_times_detector_and_baseline_per_frame_and_over_the_folder() {
     // The stage table: every stage of the pipeline, each with a time.
     let stages = text
         .lines()
-        .find(|l| l.starts_with("stages (median ms)"))
+        .find_map(|l| l.strip_prefix("stages (median ms) "))
         .unwrap_or_else(|| panic!("no stage line in:\n{text}"));
     for stage in [
         "resize",
@@ -567,7 +567,7 @@ fn bench_times_detector_and_baseline_per_frame_and_over_the_folder() {
     ] {
         let ms = stages
             .split(", ")
-            .find_map(|p| p.rsplit_once(' ').filter(|(n, _)| n.ends_with(stage)))
+            .find_map(|p| p.split_once(' ').filter(|(n, _)| *n == stage))
             .and_then(|(_, v)| v.parse::<f64>().ok());
         assert!(ms.is_some_and(|v| v >= 0.0), "{stage} in {stages:?}");
     }

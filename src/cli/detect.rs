@@ -207,17 +207,16 @@ pub fn image_params(
         },
         _ => None,
     };
-    let mut p = params.clone();
-    if p.pot_radius_px.is_none() {
-        if let Some(m) = &mapper {
-            p.pot_radius_px = m.pixels_for_mm(0.5 * geo.pot_diameter_mm);
-        }
-    }
-    if let Some(m) = &mapper {
+    let p = match &mapper {
         // The beam from below the bench to well above the canopies.
-        p.laser_beam_px = m.beam_segment(geo.rim_x - 150.0, geo.rim_x + 300.0);
-        m.apply_view(&mut p, &geo.patterns);
-    }
+        Some(m) => m.detect_params(
+            params,
+            geo.pot_diameter_mm,
+            (geo.rim_x - 150.0, geo.rim_x + 300.0),
+            &geo.patterns,
+        ),
+        None => params.clone(),
+    };
     Ok((p, mapper))
 }
 

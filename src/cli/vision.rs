@@ -186,29 +186,18 @@ impl BaseMapper {
         Ok(Self { view, rim_x })
     }
 
-    /// The expected size in pixels of `mm` at the rim plane.
-    pub fn pixels_for_mm(&self, mm: f64) -> Option<f64> {
-        let s = self.view.mm_per_px(self.rim_x);
-        (s.is_finite() && s > 0.0).then(|| mm / s)
-    }
-
-    /// Set the detector's parallax prior and centre from this view, and
-    /// the image bases of the pallets' `patterns`.
-    pub fn apply_view(
+    /// The detector's parameters for the image: `base` set up for this
+    /// view and its rim plane (see `DetectParams::for_view`), the laser
+    /// beam between the planes `beam_x`.
+    pub fn detect_params(
         &self,
-        p: &mut serra_vision::detect::DetectParams,
+        base: &serra_vision::detect::DetectParams,
+        pot_diameter_mm: f64,
+        beam_x: (f64, f64),
         patterns: &[serra_vision::pallet::PotGrid],
-    ) {
-        serra_vision::detect::parallax::apply_view(p, &self.view, self.rim_x, patterns);
-    }
-
-    /// The image of the laser beam between the planes `x_lo` and `x_hi`
-    /// (two end points, px), when both project into the image's plane.
-    pub fn beam_segment(&self, x_lo: f64, x_hi: f64) -> Option<([f64; 2], [f64; 2])> {
-        let ray = self.view.laser_ray();
-        let (_, a) = ray.hit_plane_x(x_lo)?;
-        let (_, b) = ray.hit_plane_x(x_hi)?;
-        Some((self.view.project_vec(&a)?, self.view.project_vec(&b)?))
+    ) -> serra_vision::detect::DetectParams {
+        base.clone()
+            .for_view(&self.view, self.rim_x, pot_diameter_mm, beam_x, patterns)
     }
 
     /// A pixel to the base-frame point on the rim plane.

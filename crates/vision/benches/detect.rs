@@ -5,11 +5,12 @@
 //! (a folder of renders at 1280 x 960 with their ground truth, such as
 //! `serra fixtures generate --width 1280 --height 960` writes) when set,
 //! else `fixtures/images/*.jpg` scaled to 1280 x 960, else a synthetic
-//! pallet. Each frame's detector is set up as `serra detect --camera` sets
-//! it, from the frame's ground-truth camera and pose (the camera model and
-//! the commands, never the truth's plants or spot): the pot radius at the
-//! rim plane, the image of the laser beam, the parallax prior and the
-//! image bases of the cell's pallet patterns.
+//! pallet. Each frame's detector is set up as `serra vision eval` (and
+//! `serra detect --camera`) sets it, `DetectParams::for_view`, from the
+//! frame's ground-truth camera and pose (the camera model and the
+//! commands, never the truth's plants or spot): the pot radius at the rim
+//! plane, the image of the laser beam, the parallax prior and the image
+//! bases of the cell's pallet patterns.
 //!
 //! Before criterion's runs, a table of the median time of each stage of
 //! the pipeline and of the whole frame, the baseline's median and their
@@ -30,37 +31,39 @@ const SIZE: (i32, i32) = (1280, 960);
 const POT_DIAMETER_MM: f64 = 130.0;
 const POT_HEIGHT_MM: f64 = 110.0;
 
-/// A frame's detector parameters as `serra detect --camera` sets them,
-/// from the ground truth beside `jpg` (its camera scaled to the frame);
-/// the defaults with the nominal 1280 x 960 pot radius when there is none.
-fn params_of(jpg: &std::path::Path) -> DetectParams {
-    let nominal = DetectParams {
+/// The parameters for a frame without a camera: the nominal camera's pot
+/// radius at 1280 x 960.
+fn nominal() -> DetectParams {
+    DetectParams {
         pot_radius_px: Some(112.0),
         ..Default::default()
-    };
+    }
+}
+
+/// A frame's detector parameters as `serra vision eval` sets them
+/// (`DetectParams::for_view`), from the ground truth beside `jpg`, its
+/// camera scaled to the frame; [`nominal`] when there is none.
+fn params_of(jpg: &std::path::Path) -> DetectParams {
     let Ok(gt) = serra_vision::ground_truth::GroundTruth::from_file(&jpg.with_extension("json"))
     else {
-        return nominal;
+        return nominal();
     };
     let cam = gt.camera.scaled_to(SIZE.0 as u32, SIZE.1 as u32);
     let robot = serra_motion::RobotModel::nominal();
     let Ok(view) = cam.view_for_commands(&robot, gt.pose.commands) else {
-        return nominal;
+        return nominal();
     };
-    let rim_x = gt.bench_x + POT_HEIGHT_MM;
-    let mut p = nominal;
-    let s = view.mm_per_px(rim_x);
-    if s.is_finite() && s > 0.0 {
-        p.pot_radius_px = Some(0.5 * POT_DIAMETER_MM / s);
+    let p = DetectParams::default().for_view(
+        &view,
+        gt.bench_x + POT_HEIGHT_MM,
+        POT_DIAMETER_MM,
+        (gt.bench_x - 40.0, gt.bench_x + 400.0),
+        &serra_vision::pallet::POT_GRIDS,
+    );
+    DetectParams {
+        pot_radius_px: p.pot_radius_px.or(nominal().pot_radius_px),
+        ..p
     }
-    let ray = view.laser_ray();
-    let end = |x: f64| {
-        let (_, q) = ray.hit_plane_x(x)?;
-        view.project_vec(&q)
-    };
-    p.laser_beam_px = end(gt.bench_x - 40.0).zip(end(gt.bench_x + 400.0));
-    detect::parallax::apply_view(&mut p, &view, rim_x, &serra_vision::pallet::POT_GRIDS);
-    p
 }
 
 fn frames() -> Vec<(Mat, DetectParams)> {
@@ -107,10 +110,7 @@ fn frames() -> Vec<(Mat, DetectParams)> {
         );
         out.push((
             detect::synthetic::pallet(SIZE.0, SIZE.1).expect("synthetic frame"),
-            DetectParams {
-                pot_radius_px: Some(112.0),
-                ..Default::default()
-            },
+            nominal(),
         ));
     }
     eprintln!("{} frames of {}", out.len(), dir.display());

@@ -512,6 +512,23 @@ impl CameraView {
         }
     }
 
+    /// The size in pixels of `mm` on the plane `x = plane_x` at the image
+    /// centre (see [`CameraView::mm_per_px`]), when the plane is in view.
+    pub fn px_for_mm(&self, mm: f64, plane_x: f64) -> Option<f64> {
+        let s = self.mm_per_px(plane_x);
+        (s.is_finite() && s > 0.0).then(|| mm / s)
+    }
+
+    /// The image of the laser beam between the planes `x = x_lo` and
+    /// `x = x_hi` (two end points, px), when both project into the image's
+    /// plane.
+    pub fn beam_segment(&self, x_lo: f64, x_hi: f64) -> Option<([f64; 2], [f64; 2])> {
+        let ray = self.laser_ray();
+        let (_, a) = ray.hit_plane_x(x_lo)?;
+        let (_, b) = ray.hit_plane_x(x_hi)?;
+        Some((self.project_vec(&a)?, self.project_vec(&b)?))
+    }
+
     /// The laser beam in the base frame.
     pub fn laser_ray(&self) -> Ray {
         let l = &self.model.laser;

@@ -158,6 +158,29 @@ impl Default for DetectParams {
 }
 
 impl DetectParams {
+    /// These parameters set up for a frame seen through `view`, the pots'
+    /// rims in the plane `x = rim_x` (base frame, mm), as `serra detect
+    /// --camera` and `serra vision eval` set them: the pot radius of rims
+    /// `pot_diameter_mm` across at that plane (unless one is given), the
+    /// image of the laser beam between the planes `x = beam_x.0` and
+    /// `x = beam_x.1`, the parallax prior and its centre, and the image
+    /// bases of the pallets' `patterns`.
+    pub fn for_view(
+        mut self,
+        view: &crate::camera_model::CameraView,
+        rim_x: f64,
+        pot_diameter_mm: f64,
+        beam_x: (f64, f64),
+        patterns: &[crate::pallet::PotGrid],
+    ) -> Self {
+        if self.pot_radius_px.is_none() {
+            self.pot_radius_px = view.px_for_mm(0.5 * pot_diameter_mm, rim_x);
+        }
+        self.laser_beam_px = view.beam_segment(beam_x.0, beam_x.1);
+        parallax::apply_view(&mut self, view, rim_x, patterns);
+        self
+    }
+
     /// Check the values.
     pub fn validate(&self) -> Result<(), DetectError> {
         if let Some(r) = self.pot_radius_px {

@@ -77,7 +77,8 @@ pub fn run(a: BenchArgs) -> anyhow::Result<ExitCode> {
     let bar = progress((2 * reps * frames.len()) as u64, "bench");
     let (mut ours, mut base) = (Vec::new(), Vec::new());
     let mut plants = (0usize, 0usize);
-    let mut stages: Vec<Vec<f64>> = vec![Vec::new(); detect::StageTimes::default().named().len()];
+    let stage_names = detect::StageTimes::default().named().map(|(name, _)| name);
+    let mut stages: Vec<Vec<f64>> = vec![Vec::new(); stage_names.len()];
     let mut dets = frames
         .iter()
         .map(|(_, p)| Detector::new(p.clone()))
@@ -112,11 +113,10 @@ pub fn run(a: BenchArgs) -> anyhow::Result<ExitCode> {
         mb / mo,
         sum_b / sum_o
     );
-    let names = detect::StageTimes::default().named();
-    let stage_line: Vec<String> = names
+    let stage_line: Vec<String> = stage_names
         .iter()
         .zip(stages)
-        .map(|((name, _), v)| format!("{name} {:.2}", median(v)))
+        .map(|(name, v)| format!("{name} {:.2}", median(v)))
         .collect();
     println!("stages (median ms) {}", stage_line.join(", "));
     println!(

@@ -111,12 +111,15 @@ pub fn run(a: EvalArgs) -> anyhow::Result<ExitCode> {
         };
         let size = detect::frame_size(&frame);
         let rim_x = gt.bench_x + a.pot_height_mm;
-        let mut p = base.clone();
-        if let Ok(m) = BaseMapper::new(&gt.camera, &robot, gt.pose.commands, size, rim_x) {
-            p.pot_radius_px = m.pixels_for_mm(0.5 * a.pot_diameter_mm);
-            p.laser_beam_px = m.beam_segment(gt.bench_x - 40.0, gt.bench_x + 400.0);
-            m.apply_view(&mut p, &patterns);
-        }
+        let p = match BaseMapper::new(&gt.camera, &robot, gt.pose.commands, size, rim_x) {
+            Ok(m) => m.detect_params(
+                &base,
+                a.pot_diameter_mm,
+                (gt.bench_x - 40.0, gt.bench_x + 400.0),
+                &patterns,
+            ),
+            Err(_) => base.clone(),
+        };
         let det = Detector::reuse(&mut det, p).map_err(|e| input_error(e.to_string()))?;
         let d = match det.detect_with_reference(&frame, off.as_ref()) {
             Ok(d) => d,
