@@ -30,7 +30,7 @@ const INLIER_TOL: f64 = 0.22;
 /// gathers the anchors within this fraction of the pitch of a node (below
 /// half a pitch, the node is still unambiguous; 0.3 did a little better
 /// than 0.35 on the fixtures and ten other seeds).
-const GATHER_TOL: f64 = 0.3;
+pub(crate) const GATHER_TOL: f64 = 0.3;
 /// Shortest and longest basis vector of the lattice, in pot radii: pots
 /// cannot overlap (two radii) and pallets space them at most about four
 /// radii apart (the layouts rendered span 2.25-3.75).

@@ -226,7 +226,7 @@ pub fn measure_all(
     // through the stems themselves, where it explains them closely; one
     // that explains them less closely still shows where to look for hidden
     // plants.
-    let pattern = grid_from_bases(&stems, &p.pot_grid_bases_px, r_frame);
+    let pattern = grid_from_bases(&stems, &p.pot_grid_bases_px, r_frame, edges.frame_size);
     let from_pattern = pattern.is_some();
     let (grid, search_grid) = match pattern.or(grid) {
         Some(g) => (Some(g), None),
