@@ -361,7 +361,10 @@ pub fn measure_all(
         &found,
     )?);
     join_split_canopies(&mut out, r * s);
-    out.retain(|d| !leaves_over_an_empty_pot(d, edges.frame_size));
+    out.retain(|d| {
+        let axis = parallax::from_stem(d.center_px, pp, k_frame);
+        !leaves_over_an_empty_pot(d, axis, edges.frame_size)
+    });
     Ok((out, grid, pattern_grid))
 }
 
@@ -377,11 +380,23 @@ pub fn measure_all(
 /// the whole disc, a plant whose pot the frame's edge cuts in half read as
 /// a sliver off its stem (4 plants more over eighteen sets, none false,
 /// 2026-12-22).
-fn leaves_over_an_empty_pot(d: &PlantDetection, frame: [f64; 2]) -> bool {
+///
+/// The canopy is judged against the disc about the plant's `axis` (full-res
+/// px): the stem moved by the frame's parallax (see [`parallax`]), where a
+/// plant's leaves stand in the image. About the stem itself, a plant near
+/// the frame's edge far from the principal point, whose leaves lean out
+/// of the frame, read as a sliver: the 7 held-out plants the rule took
+/// were all within 75 px of the top edge, their canopies 38-87 px off the
+/// stem. Against the stem, on the fixtures / five standard / five held-out
+/// seeds / unseen standard 300 and 301 / 1280 x 960 standard / held-out
+/// seeds: plants found 313 / 1679 / 1630 / 662 / 652 / 691 -> 313 / 1681 /
+/// 1634 / 665 / 653 / 692, false plants unchanged but one fewer on the
+/// 1280 x 960 held-out seeds (2026-12-22).
+fn leaves_over_an_empty_pot(d: &PlantDetection, axis: [f64; 2], frame: [f64; 2]) -> bool {
     let Some(r) = d.pot_radius_px.filter(|r| *r > 0.0) else {
         return false;
     };
-    let Some((share, mid)) = disc_in_frame(d.center_px, r, frame) else {
+    let Some((share, mid)) = disc_in_frame(axis, r, frame) else {
         return false;
     };
     let off = (d.canopy_center_px[0] - mid[0]).hypot(d.canopy_center_px[1] - mid[1]);
@@ -999,7 +1014,7 @@ mod tests {
         let sliver = |area: f64, off: f64, rim: bool| {
             let mut d = det(100.0, 100.0, rim, area);
             d.canopy_center_px = [100.0 + off, 100.0];
-            leaves_over_an_empty_pot(&d, [640.0, 480.0])
+            leaves_over_an_empty_pot(&d, d.center_px, [640.0, 480.0])
         };
         assert!(sliver(1000.0, 32.0, true));
         // A plant's own canopy: centred on its stem, or large.
@@ -1010,6 +1025,22 @@ mod tests {
     }
 
     #[test]
+    fn leaves_that_lean_with_the_parallax_are_the_plants_own() {
+        // A rim of 56 px near the top edge, 270 px above the principal
+        // point: at a parallax of 0.15 its leaves stand 40 px higher, and
+        // the frame's edge cuts them; the canopy that shows is centred
+        // 45 px above the stem.
+        let mut d = det(400.0, 60.0, true, 1700.0);
+        d.pot_radius_px = Some(56.0);
+        d.canopy_center_px = [400.0, 15.0];
+        let axis = parallax::from_stem(d.center_px, [400.0, 330.0], 0.15);
+        assert!((axis[1] - 19.5).abs() < 1e-9, "{axis:?}");
+        assert!(!leaves_over_an_empty_pot(&d, axis, [800.0, 600.0]));
+        // About the stem itself the same leaves are a sliver off it.
+        assert!(leaves_over_an_empty_pot(&d, d.center_px, [800.0, 600.0]));
+    }
+
+    #[test]
     fn a_plant_whose_pot_the_frame_cuts_is_judged_on_what_shows() {
         // A rim of 40 px centred on the frame's top edge: half the pot in
         // view, its canopy's visible half centred 17 px below the stem
@@ -1017,12 +1048,16 @@ mod tests {
         let mut d = det(300.0, -0.5, true, 1200.0);
         d.canopy_center_px = [300.0, 16.5];
         d.clipped = true;
-        assert!(!leaves_over_an_empty_pot(&d, [640.0, 480.0]));
+        assert!(!leaves_over_an_empty_pot(&d, d.center_px, [640.0, 480.0]));
         // The same canopy about a pot wholly in view is a sliver off it.
         let mut inside = d.clone();
         inside.center_px = [300.0, 100.0];
         inside.canopy_center_px = [300.0, 133.0];
-        assert!(leaves_over_an_empty_pot(&inside, [640.0, 480.0]));
+        assert!(leaves_over_an_empty_pot(
+            &inside,
+            inside.center_px,
+            [640.0, 480.0]
+        ));
         // The in-frame part of a disc: half of it, centred 4 r / 3 pi in.
         let (share, mid) = disc_in_frame([300.0, -0.5], 40.0, [640.0, 480.0]).unwrap();
         assert!((share - 0.5).abs() < 0.05, "{share}");
