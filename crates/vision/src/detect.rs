@@ -29,6 +29,7 @@ pub mod baseline;
 pub mod extent;
 pub mod grid_prior;
 pub mod hidden;
+pub mod lab;
 pub mod lattice;
 pub mod masks;
 pub mod measure;

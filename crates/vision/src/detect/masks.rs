@@ -617,8 +617,16 @@ fn keep_components_labelled(mask: &Mat, marker: &Mat) -> Result<Mat, DetectError
 /// the 90th percentile of chroma `|(a, b) - 128|` (every other pixel), of a
 /// BGR frame from one colour conversion.
 pub fn lightness_and_greenness(bgr: &Mat) -> Result<(Mat, Mat, f64), DetectError> {
-    let mut lab = Mat::default();
-    imgproc::cvt_color(bgr, &mut lab, imgproc::COLOR_BGR2Lab, 0)?;
+    if bgr.typ() != core::CV_8UC3 {
+        return Err(DetectError::Frame(format!(
+            "expected 8-bit 3-channel BGR, got type {}",
+            bgr.typ()
+        )));
+    }
+    // OpenCV's conversion, without its first call's set-up (see `lab`).
+    let mut lab =
+        Mat::new_rows_cols_with_default(bgr.rows(), bgr.cols(), core::CV_8UC3, Scalar::all(0.0))?;
+    super::lab::bgr_to_lab(bgr.data_bytes()?, lab.data_bytes_mut()?);
     let mut hist = [0usize; 182];
     for px in lab.data_bytes()?.chunks_exact(3).step_by(2) {
         hist[chroma_bin(px[1], px[2])] += 1;
