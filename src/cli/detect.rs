@@ -54,8 +54,7 @@ pub struct Args {
     pub threads: usize,
 }
 
-/// Default pot rim diameter (mm): a 13 cm cyclamen pot.
-pub const DEFAULT_POT_DIAMETER_MM: f64 = 130.0;
+pub use serra_vision::detect::DEFAULT_POT_DIAMETER_MM;
 
 /// One image's result: the detections (or why not) and its base mapper.
 pub struct ImageResult {

@@ -21,15 +21,11 @@ use criterion::Criterion;
 use opencv::core::{Mat, Size};
 use opencv::imgproc;
 use opencv::prelude::*;
-use serra_vision::detect::{self, baseline, DetectParams, Detector};
+use serra_vision::detect::{self, baseline, DetectParams, Detector, DEFAULT_POT_DIAMETER_MM};
+use serra_vision::eval;
 
 /// The frames' size.
 const SIZE: (i32, i32) = (1280, 960);
-
-/// The pot rim diameter (mm) and height above the bench (mm) the detector
-/// expects, as `serra vision eval` defaults them.
-const POT_DIAMETER_MM: f64 = 130.0;
-const POT_HEIGHT_MM: f64 = 110.0;
 
 /// The parameters for a frame without a camera: the nominal camera's pot
 /// radius at 1280 x 960.
@@ -41,25 +37,23 @@ fn nominal() -> DetectParams {
 }
 
 /// A frame's detector parameters as `serra vision eval` sets them
-/// (`DetectParams::for_view`), from the ground truth beside `jpg`, its
-/// camera scaled to the frame; [`nominal`] when there is none.
+/// (`eval::detect_params_for_truth`, its defaults), from the ground truth
+/// beside `jpg`; [`nominal`] when there is none.
 fn params_of(jpg: &std::path::Path) -> DetectParams {
     let Ok(gt) = serra_vision::ground_truth::GroundTruth::from_file(&jpg.with_extension("json"))
     else {
         return nominal();
     };
-    let cam = gt.camera.scaled_to(SIZE.0 as u32, SIZE.1 as u32);
-    let robot = serra_motion::RobotModel::nominal();
-    let Ok(view) = cam.view_for_commands(&robot, gt.pose.commands) else {
+    let Some(p) = eval::detect_params_for_truth(
+        &DetectParams::default(),
+        &gt,
+        &serra_motion::RobotModel::nominal(),
+        (SIZE.0 as u32, SIZE.1 as u32),
+        (DEFAULT_POT_DIAMETER_MM, eval::DEFAULT_POT_HEIGHT_MM),
+        &serra_vision::pallet::POT_GRIDS,
+    ) else {
         return nominal();
     };
-    let p = DetectParams::default().for_view(
-        &view,
-        gt.bench_x + POT_HEIGHT_MM,
-        POT_DIAMETER_MM,
-        (gt.bench_x - 40.0, gt.bench_x + 400.0),
-        &serra_vision::pallet::POT_GRIDS,
-    );
     DetectParams {
         pot_radius_px: p.pot_radius_px.or(nominal().pot_radius_px),
         ..p

@@ -158,6 +158,10 @@ impl Default for DetectParams {
     }
 }
 
+/// Pot rim diameter (mm) the detector expects unless told: a 13 cm
+/// cyclamen pot.
+pub const DEFAULT_POT_DIAMETER_MM: f64 = 130.0;
+
 impl DetectParams {
     /// These parameters set up for a frame seen through `view`, the pots'
     /// rims in the plane `x = rim_x` (base frame, mm), as `serra detect

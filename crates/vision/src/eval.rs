@@ -18,8 +18,41 @@ use serra_motion::RobotModel;
 
 use free_directions::FreeScore;
 
-use crate::detect::FrameDetections;
+use crate::detect::{DetectParams, FrameDetections};
 use crate::ground_truth::GroundTruth;
+
+/// Pot height above the bench (mm) that puts the expected rim plane of a
+/// rendered frame, unless told.
+pub const DEFAULT_POT_HEIGHT_MM: f64 = 110.0;
+
+/// The detector's parameters for a rendered frame of `size` px (width,
+/// height), as `serra vision eval` sets them from the frame's ground truth
+/// (its camera, scaled to the frame, and the commands of its pose; never
+/// its plants or its spot): `base` set up by [`DetectParams::for_view`] for
+/// rims `pot_diameter_mm` across in the plane `pot_height_mm` above the
+/// bench, the laser beam from 40 mm under the bench to 400 mm over it, and
+/// the pallets' `patterns`. `None` when the pose places no camera.
+pub fn detect_params_for_truth(
+    base: &DetectParams,
+    gt: &GroundTruth,
+    robot: &RobotModel,
+    size: (u32, u32),
+    (pot_diameter_mm, pot_height_mm): (f64, f64),
+    patterns: &[crate::pallet::PotGrid],
+) -> Option<DetectParams> {
+    let view = gt
+        .camera
+        .scaled_to(size.0, size.1)
+        .view_for_commands(robot, gt.pose.commands)
+        .ok()?;
+    Some(base.clone().for_view(
+        &view,
+        gt.bench_x + pot_height_mm,
+        pot_diameter_mm,
+        (gt.bench_x - 40.0, gt.bench_x + 400.0),
+        patterns,
+    ))
+}
 
 /// One frame's comparison.
 #[derive(Debug, Clone, Default, Serialize)]

@@ -5,11 +5,14 @@ use std::process::ExitCode;
 
 use serra_motion::RobotModel;
 use serra_vision::detect::{self, Detector};
-use serra_vision::eval::{evaluate_frame, summarise, summarise_by_layout, FrameEval, Stats};
+use serra_vision::eval::{
+    detect_params_for_truth, evaluate_frame, summarise, summarise_by_layout, FrameEval, Stats,
+    DEFAULT_POT_HEIGHT_MM,
+};
 use serra_vision::ground_truth::GroundTruth;
 use serra_vision::relight::Relight;
 
-use super::{expand_images, progress, sidecar_path, BaseMapper};
+use super::{expand_images, progress, sidecar_path};
 use crate::cli::detect::{params_from, DEFAULT_POT_DIAMETER_MM};
 use crate::cli::input_error;
 
@@ -26,7 +29,7 @@ pub struct EvalArgs {
     #[arg(long, default_value_t = DEFAULT_POT_DIAMETER_MM)]
     pub pot_diameter_mm: f64,
     /// Pot height (mm) above the bench for the expected rim plane.
-    #[arg(long, default_value_t = 110.0)]
+    #[arg(long, default_value_t = DEFAULT_POT_HEIGHT_MM)]
     pub pot_height_mm: f64,
     /// Score under other light: the frames relit before detection, e.g.
     /// `gain=0.6`, `gamma=1.4`, `cast=1.2:1:0.8` (R:G:B), `desat=0.4`, or
@@ -109,17 +112,15 @@ pub fn run(a: EvalArgs) -> anyhow::Result<ExitCode> {
                 continue;
             }
         };
-        let size = detect::frame_size(&frame);
-        let rim_x = gt.bench_x + a.pot_height_mm;
-        let p = match BaseMapper::new(&gt.camera, &robot, gt.pose.commands, size, rim_x) {
-            Ok(m) => m.detect_params(
-                &base,
-                a.pot_diameter_mm,
-                (gt.bench_x - 40.0, gt.bench_x + 400.0),
-                &patterns,
-            ),
-            Err(_) => base.clone(),
-        };
+        let p = detect_params_for_truth(
+            &base,
+            &gt,
+            &robot,
+            detect::frame_size(&frame),
+            (a.pot_diameter_mm, a.pot_height_mm),
+            &patterns,
+        )
+        .unwrap_or_else(|| base.clone());
         let det = Detector::reuse(&mut det, p).map_err(|e| input_error(e.to_string()))?;
         let d = match det.detect_with_reference(&frame, off.as_ref()) {
             Ok(d) => d,

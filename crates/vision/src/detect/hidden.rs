@@ -489,6 +489,15 @@ mod tests {
         .unwrap();
     }
 
+    /// The canopy's share of the disc of radius `rr` (px) about the node
+    /// at (262, 150) in `parts`' masks.
+    fn canopy_share_at_node(parts: &Parts, rr: f64) -> f64 {
+        let m = &parts.masks;
+        let (w, h) = (m.canopy.cols() as usize, m.canopy.rows() as usize);
+        let canopy = m.canopy.data_bytes().unwrap();
+        pot::disc_share(w, h, (262.0, 150.0), rr, |i| canopy[i] != 0)
+    }
+
     /// The square grid of 112 px through (150, 150).
     fn node_grid() -> Lattice {
         Lattice {
@@ -558,12 +567,9 @@ mod tests {
         let grid = node_grid();
         let mut parts = Parts::of(&img);
         parts.pattern_grid = true;
-        let m = &parts.masks;
-        let (w, h) = (m.canopy.cols() as usize, m.canopy.rows() as usize);
-        let canopy = m.canopy.data_bytes().unwrap();
-        let share = |rr: f64| pot::disc_share(w, h, (262.0, 150.0), rr, |i| canopy[i] != 0);
         // Too little canopy over the middle for a rim test, enough over
         // the disc for the planted rule.
+        let share = |rr: f64| canopy_share_at_node(&parts, rr);
         let (inner, disc) = (share(0.5 * 40.0), share(COVERED_RADIUS * 40.0));
         assert!(inner <= FROM_NODE.inner_canopy, "inner share {inner}");
         assert!(
@@ -600,12 +606,7 @@ mod tests {
         // The grid is the pallet's pattern.
         let mut parts = Parts::of(&draw(true));
         parts.pattern_grid = true;
-        let m = &parts.masks;
-        let (w, h) = (m.canopy.cols() as usize, m.canopy.rows() as usize);
-        let canopy = m.canopy.data_bytes().unwrap();
-        let share = pot::disc_share(w, h, (262.0, 150.0), COVERED_RADIUS * 40.0, |i| {
-            canopy[i] != 0
-        });
+        let share = canopy_share_at_node(&parts, COVERED_RADIUS * 40.0);
         // Under the covered share (the rule before), over the planted one.
         assert!(
             (PLANTED_CANOPY..COVERED_SHARE).contains(&share),
