@@ -278,16 +278,18 @@ fn eval_refuses_a_missing_folder_and_scores_the_committed_fixtures() {
     assert!(fitted["n"].as_u64().unwrap() >= 150, "{s}");
     assert!(fitted["median"].as_f64().unwrap() <= 3.5, "{s}");
     // Precision 0.990 since rims fitted around bare soil are empty pots
-    // (0.984 before).
+    // (0.984 before); 0.991 with a pattern's empty nodes counted against
+    // it.
     assert!(s["precision"].as_f64().unwrap() >= 0.985, "{s}");
     assert!(s["centre_err_mm"]["median"].as_f64().unwrap() <= 7.5, "{s}");
     assert!(
         s["canopy_radius_err_pct"]["median"].as_f64().unwrap() <= 4.0,
         "{s}"
     );
-    // Empty pots: 31 of 41 found, 1 false (27 and 2 before the grid's
+    // Empty pots: 31 of 41 found, 2 false (27 and 2 before the grid's
     // nodes were searched for them, 30 and 2 before the bare rims, 32 and
-    // 2 before the leaves' closing).
+    // 2 before the leaves' closing, 31 and 1 before a pattern's empty
+    // nodes counted against it).
     assert!(s["empty_found"].as_u64().unwrap() >= 31, "{s}");
     assert!(s["empty_false"].as_u64().unwrap() <= 3, "{s}");
 }
