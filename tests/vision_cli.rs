@@ -253,10 +253,11 @@ fn eval_refuses_a_missing_folder_and_scores_the_committed_fixtures() {
     // five standard and five held-out sets gained 22 plants for 10 false
     // ones; with the canopy's far sectors and thin strays left out of its
     // radius, 3.05 %; with a pattern's empty nodes counted against it,
-    // recall and precision 0.991, centre median 6.9 mm; see
+    // recall and precision 0.991, centre median 6.9 mm; with the rims cut
+    // by the frame's edge judged as such, recall 0.994; see
     // docs/vision.md); the laser spot meets its target.
     assert!(s["laser_err_px"]["median"].as_f64().unwrap() <= 0.5, "{s}");
-    assert!(s["recall"].as_f64().unwrap() >= 0.985, "{s}");
+    assert!(s["recall"].as_f64().unwrap() >= 0.99, "{s}");
     // Flowers counted within one of the truth on the median (1 measured),
     // exactly on 46.7 % of the plants (40.4 % before one flower's blob was
     // capped, see `measure::FLOWER_RADIUS_MAX`).

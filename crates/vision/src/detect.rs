@@ -1086,8 +1086,8 @@ mod tests {
             (tp as f64 / (tp + miss) as f64, tp as f64 / (tp + fp) as f64)
         };
         let (probed, blob) = (score(true), score(false));
-        // Measured: recall 0.81 and precision 0.97 probed, 0.57 and 1.0
-        // from the blob estimate.
+        // Measured: recall 0.84 and precision 1.0 probed, 0.43 and 0.89
+        // from the blob estimate (2026-12-22).
         assert!(
             probed.0 >= 0.75 && probed.1 >= 0.9,
             "probed: recall, precision {probed:?}"
