@@ -280,8 +280,8 @@ fn eval_refuses_a_missing_folder_and_scores_the_committed_fixtures() {
     assert!(fitted["median"].as_f64().unwrap() <= 3.5, "{s}");
     // Precision 0.990 since rims fitted around bare soil are empty pots
     // (0.984 before); 0.991 with a pattern's empty nodes counted against
-    // it.
-    assert!(s["precision"].as_f64().unwrap() >= 0.985, "{s}");
+    // it; 0.994 with stems placed well beyond the frame left out.
+    assert!(s["precision"].as_f64().unwrap() >= 0.99, "{s}");
     assert!(s["centre_err_mm"]["median"].as_f64().unwrap() <= 7.5, "{s}");
     assert!(
         s["canopy_radius_err_pct"]["median"].as_f64().unwrap() <= 4.0,

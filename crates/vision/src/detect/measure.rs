@@ -364,9 +364,25 @@ pub fn measure_all(
     out.retain(|d| {
         let axis = parallax::from_stem(d.center_px, pp, k_frame);
         !leaves_over_an_empty_pot(d, axis, edges.frame_size)
+            && beyond_frame(d.center_px, edges.frame_size) <= OUT_OF_VIEW * r * s
     });
     Ok((out, grid, pattern_grid))
 }
+
+/// How far (px) the point `q` (full-res px, pixel centres at integers)
+/// lies beyond the edge of a frame of `[width, height]`; 0 or less inside.
+fn beyond_frame(q: [f64; 2], [fw, fh]: [f64; 2]) -> f64 {
+    let (x0, y0, x1, y1) = (-0.5, -0.5, fw - 0.5, fh - 0.5);
+    (x0 - q[0]).max(y0 - q[1]).max(q[0] - x1).max(q[1] - y1)
+}
+
+/// A plant whose stem is placed more than this many pot radii beyond the
+/// frame's edge is a fragment of canopy whose pot is not in view (a
+/// neighbouring view sees it): it is not reported. Over the fixtures and
+/// seventeen other sets, 61 plants found had their stem placed beyond the
+/// edge, at most 0.42 radii, and 9 false plants, 3 of them 0.62-0.83 radii
+/// beyond (2026-12-22).
+const OUT_OF_VIEW: f64 = 0.5;
 
 /// Whether a detection is a neighbour's leaves over an empty pot: its rim
 /// was fitted, but its canopy is a sliver (under [`SLIVER_AREA`] of the
@@ -895,6 +911,20 @@ pub fn circular_runs(free: &[bool], min_run: usize) -> Vec<(usize, usize)> {
 mod tests {
     use super::*;
     use opencv::core::{Scalar, CV_8U};
+
+    #[test]
+    fn beyond_the_frame_is_the_distance_past_its_nearest_edge() {
+        let frame = [800.0, 600.0];
+        // Inside: negative, the distance to the nearest edge.
+        assert_eq!(beyond_frame([400.0, 300.0], frame), -299.5);
+        assert_eq!(beyond_frame([10.0, 300.0], frame), -10.5);
+        // On the frame's outer border (pixel centres at integers): 0.
+        assert_eq!(beyond_frame([-0.5, 300.0], frame), 0.0);
+        assert_eq!(beyond_frame([400.0, 599.5], frame), 0.0);
+        // Past one edge, and past a corner (the larger of the two).
+        assert_eq!(beyond_frame([-48.5, 34.0], frame), 48.0);
+        assert_eq!(beyond_frame([820.0, 640.0], frame), 40.5);
+    }
 
     /// Masks of `w` x `h` with these flower rectangles (x, y, side).
     fn flower_masks(w: i32, h: i32, squares: &[(i32, i32, i32)]) -> Masks {
