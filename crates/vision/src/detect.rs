@@ -611,30 +611,32 @@ impl Detector {
         let t_measure = t0.elapsed();
         // A rim fitted around bare soil is an empty pot, whatever canopy
         // region proposed it (a neighbour's leaves beside it; see
-        // `pot::BARE_CANOPY_MAX`).
+        // `pot::BARE_CANOPY_MAX`); so is a stem placed without a rim on the
+        // bare middle of a pot wholly in view (see `BARE_STEM_CONFIDENCE`).
         let mut bare: Vec<EmptyPot> = Vec::new();
         {
             let canopy = masks.canopy.data_bytes()?;
             let small = self.small.data_bytes()?;
             let size = (masks.canopy.cols() as usize, masks.canopy.rows() as usize);
-            plants.retain(|p| match p.pot_radius_px {
-                Some(rr)
-                    if pot::is_bare_pot(
-                        canopy,
-                        small,
-                        size,
-                        measure::full_to_work((sx, sy), p.center_px),
-                        rr / s,
-                    ) =>
-                {
-                    bare.push(EmptyPot {
-                        center_px: p.center_px,
-                        radius_px: rr,
-                        confidence: p.confidence,
-                    });
-                    false
+            let frame = [f64::from(w), f64::from(h)];
+            plants.retain(|p| {
+                let (radius, confidence) = match p.pot_radius_px {
+                    Some(rr) => (rr, p.confidence),
+                    None if measure::beyond_frame(p.center_px, frame) <= -0.5 * r_work * s => {
+                        (r_work * s, BARE_STEM_CONFIDENCE * p.confidence)
+                    }
+                    None => return true,
+                };
+                let c = measure::full_to_work((sx, sy), p.center_px);
+                if !pot::is_bare_pot(canopy, small, size, c, radius / s) {
+                    return true;
                 }
-                _ => true,
+                bare.push(EmptyPot {
+                    center_px: p.center_px,
+                    radius_px: radius,
+                    confidence,
+                });
+                false
             });
         }
         // Taken for the empty-pot searches: the plants and the bare pots.
@@ -776,6 +778,20 @@ impl Detector {
 /// The rim octants an empty pot at a node of a pallet pattern's grid needs
 /// (see `detect_frame`).
 const NODE_EMPTY_POT_OCTANTS: u32 = 7;
+
+/// A plant's stem placed without a rim (from its canopy or at a grid node)
+/// where the disc of half a pot radius about it, wholly in the frame, is
+/// bare soil (see `pot::BARE_CANOPY_MAX`) stands on an empty pot: its
+/// canopy is a neighbour's leaves beside the pot. It is reported as an
+/// empty pot of the expected radius at this share of the plant's
+/// confidence. Against keeping such plants, on the fixtures and seventeen
+/// other sets (2026-12-22): false plants 2 -> 1 on the fixtures, 32 -> 31
+/// on five standard seeds, 18 -> 17 on the unseen standard ones; empty
+/// pots found 31 -> 32 and 137 -> 138 on the first two, and one false
+/// empty pot more on the third; every plant found kept. With the stem's
+/// disc partly out of the frame judged too, a plant on the fixtures'
+/// bottom edge was lost.
+const BARE_STEM_CONFIDENCE: f64 = 0.5;
 
 /// `imgproc::resize` with `INTER_AREA` by the integer factor `f` (3..=16) of
 /// an 8-bit BGR frame whose sides `f` divides: each output pixel the mean

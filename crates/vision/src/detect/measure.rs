@@ -371,7 +371,7 @@ pub fn measure_all(
 
 /// How far (px) the point `q` (full-res px, pixel centres at integers)
 /// lies beyond the edge of a frame of `[width, height]`; 0 or less inside.
-fn beyond_frame(q: [f64; 2], [fw, fh]: [f64; 2]) -> f64 {
+pub(crate) fn beyond_frame(q: [f64; 2], [fw, fh]: [f64; 2]) -> f64 {
     let (x0, y0, x1, y1) = (-0.5, -0.5, fw - 0.5, fh - 0.5);
     (x0 - q[0]).max(y0 - q[1]).max(q[0] - x1).max(q[1] - y1)
 }
