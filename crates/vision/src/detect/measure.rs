@@ -353,6 +353,20 @@ pub fn measure_all(
         params: p,
         pattern_grid,
     };
+    // The neighbour's leaves over an empty pot are no plant, and do not
+    // keep the search below from a plant under them: judged before it (a
+    // plant found there was blocked from the pallet pattern's node by a
+    // sliver of its own leaves that this rule then took away), and again
+    // after it for the plants it finds. Against judging after the search
+    // only, plants found: fixtures 314 -> 315 (recall 0.994 -> 0.997),
+    // five standard seeds 1681 -> 1682, five held-out 1642 -> 1644,
+    // unseen standard 665 -> 666, unseen held-out 348 -> 349, 1280 x 960
+    // unchanged; false plants unchanged everywhere (2026-12-22).
+    let sliver = |d: &PlantDetection| {
+        let axis = parallax::from_stem(d.center_px, pp, k_frame);
+        leaves_over_an_empty_pot(d, axis, edges.frame_size)
+    };
+    out.retain(|d| !sliver(d));
     let found: Vec<[f64; 2]> = out.iter().map(|d| d.center_px).collect();
     out.extend(hidden::under_canopy(
         &frame,
@@ -362,9 +376,7 @@ pub fn measure_all(
     )?);
     join_split_canopies(&mut out, r * s);
     out.retain(|d| {
-        let axis = parallax::from_stem(d.center_px, pp, k_frame);
-        !leaves_over_an_empty_pot(d, axis, edges.frame_size)
-            && beyond_frame(d.center_px, edges.frame_size) <= OUT_OF_VIEW * r * s
+        !sliver(d) && beyond_frame(d.center_px, edges.frame_size) <= OUT_OF_VIEW * r * s
     });
     Ok((out, grid, pattern_grid))
 }
