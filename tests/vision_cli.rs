@@ -372,6 +372,87 @@ fn eval_relights_the_fixtures_and_refuses_a_bad_relighting_by_name() {
 }
 
 #[test]
+fn a_grey_card_measures_the_light_and_its_gains_restore_the_plants_under_it() {
+    // A grey card (left) beside leaves under a magenta LED light (red 1.2,
+    // green 0.85, blue 1.25 of white), as `serra vision white-balance`
+    // measures it from the card's region.
+    let dir = tempfile::tempdir().unwrap();
+    let card = dir.path().join("card.png");
+    let cast = [1.2f64, 0.85, 1.25];
+    let img = image::RgbImage::from_fn(80, 60, |x, y| {
+        let base = if x < 40 {
+            [140.0, 140.0, 140.0]
+        } else {
+            [50.0, 130.0, 45.0]
+        };
+        let n = f64::from((x * 7 + y * 3) % 5) - 2.0;
+        image::Rgb([0, 1, 2].map(|c| ((base[c] + n) * cast[c]).round().clamp(0.0, 255.0) as u8))
+    });
+    img.save(&card).unwrap();
+    let v = json(&serra_ok(&[
+        "vision",
+        "white-balance",
+        card.to_str().unwrap(),
+        "--region",
+        "4,4,32,52",
+        "--json",
+    ]));
+    let gains: Vec<f64> = v["gains_rgb"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|g| g.as_f64().unwrap())
+        .collect();
+    // The gains undo the light, up to brightness.
+    let undone: Vec<f64> = gains.iter().zip(cast).map(|(g, c)| g * c).collect();
+    let m = undone.iter().sum::<f64>() / 3.0;
+    for u in &undone {
+        assert!((u / m - 1.0).abs() < 0.02, "{v}");
+    }
+    // A region off the image, or not four numbers: exit 2, named.
+    for (region, says) in [("70,50,20,20", "not inside"), ("4,4,32", "--region")] {
+        let out = serra(&[
+            "vision",
+            "white-balance",
+            card.to_str().unwrap(),
+            "--region",
+            region,
+        ]);
+        assert_eq!(out.status.code(), Some(2), "{region}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(says), "{region}: {err}");
+    }
+    let out = serra(&[
+        "vision",
+        "eval",
+        "--fixtures",
+        ".",
+        "--white-balance",
+        "1:0:1",
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--white-balance"));
+    let fixtures = root().join("fixtures/images");
+    if !fixtures.is_dir() {
+        eprintln!(
+            "skipping the relit fixtures: {} is absent",
+            fixtures.display()
+        );
+        return;
+    }
+    // The fixtures under that light: recall 0.741 as they come, 0.994
+    // with the measured gains (2026-12-22).
+    let wb = v["white_balance"].as_str().unwrap().to_string();
+    let relight = "cast=1.2:0.85:1.25";
+    let without = eval_summary(&fixtures, &["--relight", relight]);
+    let with = eval_summary(&fixtures, &["--relight", relight, "--white-balance", &wb]);
+    let recall = |s: &serde_json::Value| s["recall"].as_f64().unwrap();
+    assert!(recall(&with) >= 0.98, "{with}");
+    assert!(recall(&with) > recall(&without), "{with} / {without}");
+    assert!(with["precision"].as_f64().unwrap() >= 0.98, "{with}");
+}
+
+#[test]
 fn eval_holds_up_on_a_held_out_look() {
     // Pots, leaves and light the detector was not tuned on (white, grey
     // and blue pots, plain rounder leaves, other lamps): 12 views of seed

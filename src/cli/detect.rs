@@ -52,6 +52,10 @@ pub struct Args {
     /// Worker threads over images.
     #[arg(long, default_value_t = 2)]
     pub threads: usize,
+    /// Gains R:G:B that undo the colour of the cell's light, measured with
+    /// `serra vision white-balance` (e.g. under LED grow lights).
+    #[arg(long, value_name = "R:G:B")]
+    pub white_balance: Option<String>,
 }
 
 pub use serra_vision::detect::DEFAULT_POT_DIAMETER_MM;
@@ -357,7 +361,12 @@ pub fn params_from(
 /// Run `serra detect`.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let images = expand_images(&args.images)?;
-    let params = params_from(args.mm_per_px, args.pot_diameter_mm)?;
+    let mut params = params_from(args.mm_per_px, args.pot_diameter_mm)?;
+    params.white_balance_rgb = args
+        .white_balance
+        .as_deref()
+        .map(super::vision::parse_white_balance)
+        .transpose()?;
     let geo = Geometry::from_flags(
         args.camera.as_deref(),
         args.robot.as_deref(),

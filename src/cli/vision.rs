@@ -18,6 +18,7 @@ mod bench;
 mod calibrate;
 mod eval;
 mod intrinsics;
+mod white_balance;
 
 /// Subcommands of `serra vision`.
 #[derive(clap::Subcommand)]
@@ -36,6 +37,11 @@ pub enum Command {
     ///
     /// A FarmBot-style pipeline on the same images, one thread each.
     Bench(bench::BenchArgs),
+    /// Measure the cell's light colour from a grey reference.
+    ///
+    /// The gains (R:G:B) that make a grey card, a white label or the bench
+    /// in a region of an image grey, for `serra detect --white-balance`.
+    WhiteBalance(white_balance::WhiteBalanceArgs),
 }
 
 /// Run `serra vision`.
@@ -44,6 +50,7 @@ pub fn run(cmd: Command) -> anyhow::Result<ExitCode> {
         Command::Eval(a) => eval::run(a),
         Command::Calibrate(a) => calibrate::run(a),
         Command::Bench(a) => bench::run(a),
+        Command::WhiteBalance(a) => white_balance::run(a),
     }
 }
 
@@ -115,6 +122,26 @@ pub fn parse_pose(s: &str) -> anyhow::Result<[f64; 3]> {
             })?;
     }
     Ok(u)
+}
+
+/// `--white-balance R:G:B`: the three channel gains, each checked by
+/// `WhiteBalance::new` (finite, within its range).
+pub fn parse_white_balance(s: &str) -> anyhow::Result<[f64; 3]> {
+    let v: Vec<&str> = s.split(':').map(str::trim).collect();
+    if v.len() != 3 {
+        return Err(input_error(format!(
+            "--white-balance {s:?}: expected three gains R:G:B"
+        )));
+    }
+    let mut g = [0.0; 3];
+    for (k, t) in v.iter().enumerate() {
+        g[k] = t
+            .parse::<f64>()
+            .map_err(|_| input_error(format!("--white-balance {s:?}: {t:?} is not a number")))?;
+    }
+    serra_vision::detect::white_balance::WhiteBalance::new(g)
+        .map_err(|e| input_error(format!("--white-balance {s:?}: {e}")))?;
+    Ok(g)
 }
 
 /// The sidecar JSON of an image (same stem, `.json`), if present.

@@ -39,6 +39,7 @@ pub mod parallax;
 pub mod pot;
 pub mod segment;
 pub mod synthetic;
+pub mod white_balance;
 
 use opencv::core::{Mat, Size};
 use opencv::prelude::*;
@@ -133,6 +134,12 @@ pub struct DetectParams {
     /// their own, the frame's grid is fitted from these by its origin.
     #[serde(default)]
     pub pot_grid_bases_px: Vec<[[f64; 2]; 2]>,
+    /// Gains (red, green, blue) that undo the colour of the cell's light,
+    /// measured from a grey reference (see [`white_balance`]); applied to
+    /// the working-resolution frame before the colour tests. `None` (the
+    /// default) leaves the colours as the camera gives them.
+    #[serde(default)]
+    pub white_balance_rgb: Option<[f64; 3]>,
 }
 
 impl Default for DetectParams {
@@ -154,6 +161,7 @@ impl Default for DetectParams {
             canopy_parallax: 0.0,
             estimate_parallax: true,
             pot_grid_bases_px: Vec::new(),
+            white_balance_rgb: None,
         }
     }
 }
@@ -188,6 +196,9 @@ impl DetectParams {
 
     /// Check the values.
     pub fn validate(&self) -> Result<(), DetectError> {
+        if let Some(g) = self.white_balance_rgb {
+            white_balance::WhiteBalance::new(g)?;
+        }
         if let Some(r) = self.pot_radius_px {
             if !r.is_finite() || !(2.0..=5000.0).contains(&r) {
                 return Err(DetectError::Param {
@@ -566,6 +577,9 @@ impl Detector {
             )?;
         } else {
             bgr.copy_to(&mut self.small)?;
+        }
+        if let Some(g) = self.params.white_balance_rgb {
+            white_balance::WhiteBalance::new(g)?.apply(self.small.data_bytes_mut()?);
         }
         let sx = f64::from(w) / f64::from(self.small.cols());
         let sy = f64::from(h) / f64::from(self.small.rows());

@@ -36,6 +36,10 @@ pub struct EvalArgs {
     /// several comma-separated.
     #[arg(long, value_name = "SPEC")]
     pub relight: Option<String>,
+    /// Gains R:G:B that undo the light's colour (as `serra detect
+    /// --white-balance`), applied by the detector after any relighting.
+    #[arg(long, value_name = "R:G:B")]
+    pub white_balance: Option<String>,
     /// Pallet pot patterns.
     #[command(flatten)]
     pub pallet: crate::cli::detect::PalletArgs,
@@ -64,9 +68,15 @@ pub fn run(a: EvalArgs) -> anyhow::Result<ExitCode> {
         .transpose()
         .map_err(|e| input_error(format!("--relight: {e}")))?
         .filter(|r| !r.is_identity());
+    let white_balance = a
+        .white_balance
+        .as_deref()
+        .map(super::parse_white_balance)
+        .transpose()?;
     let images = expand_images(std::slice::from_ref(&a.fixtures))?;
     let robot = RobotModel::nominal();
-    let base = params_from(None, Some(a.pot_diameter_mm))?;
+    let mut base = params_from(None, Some(a.pot_diameter_mm))?;
+    base.white_balance_rgb = white_balance;
     let bar = progress(images.len() as u64, "eval");
     let mut frames: Vec<FrameEval> = Vec::new();
     let mut failed = 0;
