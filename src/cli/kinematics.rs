@@ -100,25 +100,15 @@ pub fn run(cmd: Command) -> anyhow::Result<ExitCode> {
 
 /// Parse "A,B,C" into three finite numbers; `flag` names the option.
 fn parse_triple(text: &str, flag: &str) -> anyhow::Result<[f64; 3]> {
-    let parts: Vec<&str> = text.split(',').map(str::trim).collect();
-    if parts.len() != 3 {
-        return Err(input_error(format!(
+    super::numbers(text, ',').map_err(|e| match e {
+        super::NumbersError::Count => input_error(format!(
             "{flag}: expected three comma-separated numbers, got {text:?}"
-        )));
-    }
-    let mut out = [0.0; 3];
-    for (i, p) in parts.iter().enumerate() {
-        out[i] = match p.parse::<f64>() {
-            Ok(v) if v.is_finite() => v,
-            _ => {
-                return Err(input_error(format!(
-                    "{flag}: value {} ({p:?}) is not a finite number",
-                    i + 1
-                )))
-            }
-        };
-    }
-    Ok(out)
+        )),
+        super::NumbersError::NotANumber(i, p) => input_error(format!(
+            "{flag}: value {} ({p:?}) is not a finite number",
+            i + 1
+        )),
+    })
 }
 
 fn loaded(args: &RobotArgs) -> anyhow::Result<(RobotModel, ToolOffset)> {

@@ -36,11 +36,60 @@ pub fn input_error(msg: impl Into<String>) -> anyhow::Error {
     anyhow::Error::new(InputError(msg.into()))
 }
 
+/// Why a list of numbers did not parse (see [`numbers`]).
+#[derive(Debug, PartialEq)]
+pub enum NumbersError {
+    /// Not the expected count of parts.
+    Count,
+    /// The part at this index (0-based), as given, is not a finite number.
+    NotANumber(usize, String),
+}
+
+/// `text` split at `sep` (parts trimmed) into exactly `N` finite numbers.
+/// The flags that take such lists (`--pose`, `--start`, `--white-balance`,
+/// the kinematics' points) word their own errors from the reason.
+pub fn numbers<const N: usize>(text: &str, sep: char) -> Result<[f64; N], NumbersError> {
+    let parts: Vec<&str> = text.split(sep).map(str::trim).collect();
+    if parts.len() != N {
+        return Err(NumbersError::Count);
+    }
+    let mut out = [0.0; N];
+    for (i, (o, p)) in out.iter_mut().zip(&parts).enumerate() {
+        *o = p
+            .parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite())
+            .ok_or_else(|| NumbersError::NotANumber(i, (*p).to_string()))?;
+    }
+    Ok(out)
+}
+
 /// The process exit code for an error: 2 when any cause is bad input.
 pub fn exit_code_for(err: &anyhow::Error) -> u8 {
     if err.chain().any(|e| e.is::<InputError>()) {
         2
     } else {
         1
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn numbers_are_exactly_n_finite_parts() {
+        assert_eq!(numbers::<3>(" 1, 2.5 ,-3", ','), Ok([1.0, 2.5, -3.0]));
+        assert_eq!(numbers::<3>("1:2:3", ':'), Ok([1.0, 2.0, 3.0]));
+        assert_eq!(numbers::<3>("1,2", ','), Err(NumbersError::Count));
+        assert_eq!(numbers::<2>("1,2,3", ','), Err(NumbersError::Count));
+        assert_eq!(
+            numbers::<3>("1,x,3", ','),
+            Err(NumbersError::NotANumber(1, "x".into()))
+        );
+        assert_eq!(
+            numbers::<3>("1,2,inf", ','),
+            Err(NumbersError::NotANumber(2, "inf".into()))
+        );
     }
 }

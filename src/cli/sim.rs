@@ -84,21 +84,14 @@ fn axis(flag: &str, a: Option<usize>) -> anyhow::Result<Option<usize>> {
 }
 
 fn start_u(s: &str) -> anyhow::Result<[f64; 3]> {
-    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
-    if parts.len() != 3 {
-        return Err(input_error(format!(
-            "--start {s:?}: expected three numbers U1,U2,U3"
-        )));
-    }
-    let mut u = [0.0; 3];
-    for (i, p) in parts.iter().enumerate() {
-        u[i] = p
-            .parse::<f64>()
-            .ok()
-            .filter(|v| v.is_finite())
-            .ok_or_else(|| input_error(format!("--start: u{} = {p:?} is not a number", i + 1)))?;
-    }
-    Ok(u)
+    super::numbers(s, ',').map_err(|e| match e {
+        super::NumbersError::Count => {
+            input_error(format!("--start {s:?}: expected three numbers U1,U2,U3"))
+        }
+        super::NumbersError::NotANumber(i, p) => {
+            input_error(format!("--start: u{} = {p:?} is not a number", i + 1))
+        }
+    })
 }
 
 /// Run `serra sim`.

@@ -105,40 +105,27 @@ pub fn is_laser_off(p: &Path) -> bool {
 
 /// Parse `U1,U2,U3`.
 pub fn parse_pose(s: &str) -> anyhow::Result<[f64; 3]> {
-    let v: Vec<&str> = s.split(',').map(str::trim).collect();
-    if v.len() != 3 {
-        return Err(input_error(format!(
-            "--pose {s:?}: expected three commands U1,U2,U3"
-        )));
-    }
-    let mut u = [0.0; 3];
-    for (k, t) in v.iter().enumerate() {
-        u[k] = t
-            .parse::<f64>()
-            .ok()
-            .filter(|x| x.is_finite())
-            .ok_or_else(|| {
-                input_error(format!("--pose {s:?}: u{} = {t:?} is not a number", k + 1))
-            })?;
-    }
-    Ok(u)
+    super::numbers(s, ',').map_err(|e| match e {
+        super::NumbersError::Count => {
+            input_error(format!("--pose {s:?}: expected three commands U1,U2,U3"))
+        }
+        super::NumbersError::NotANumber(k, t) => {
+            input_error(format!("--pose {s:?}: u{} = {t:?} is not a number", k + 1))
+        }
+    })
 }
 
 /// `--white-balance R:G:B`: the three channel gains, each checked by
 /// `WhiteBalance::new` (finite, within its range).
 pub fn parse_white_balance(s: &str) -> anyhow::Result<[f64; 3]> {
-    let v: Vec<&str> = s.split(':').map(str::trim).collect();
-    if v.len() != 3 {
-        return Err(input_error(format!(
-            "--white-balance {s:?}: expected three gains R:G:B"
-        )));
-    }
-    let mut g = [0.0; 3];
-    for (k, t) in v.iter().enumerate() {
-        g[k] = t
-            .parse::<f64>()
-            .map_err(|_| input_error(format!("--white-balance {s:?}: {t:?} is not a number")))?;
-    }
+    let g = super::numbers(s, ':').map_err(|e| match e {
+        super::NumbersError::Count => {
+            input_error(format!("--white-balance {s:?}: expected three gains R:G:B"))
+        }
+        super::NumbersError::NotANumber(_, t) => {
+            input_error(format!("--white-balance {s:?}: {t:?} is not a number"))
+        }
+    })?;
     serra_vision::detect::white_balance::WhiteBalance::new(g)
         .map_err(|e| input_error(format!("--white-balance {s:?}: {e}")))?;
     Ok(g)
