@@ -52,6 +52,10 @@ pub struct Args {
     /// Worker threads over images.
     #[arg(long, default_value_t = 2)]
     pub threads: usize,
+    /// Gains R:G:B that undo the colour of the cell's light (as `serra
+    /// detect --white-balance`).
+    #[arg(long, value_name = "R:G:B")]
+    pub white_balance: Option<String>,
 }
 
 /// Read a poses file: image file name -> commands.
@@ -110,7 +114,12 @@ fn sidecar_camera(image: &Path) -> Option<CameraModel> {
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let images = expand_images(&args.images)?;
     let poses = args.poses.as_deref().map(read_poses).transpose()?;
-    let params = params_from(None, Some(args.pot_diameter_mm))?;
+    let mut params = params_from(None, Some(args.pot_diameter_mm))?;
+    params.white_balance_rgb = args
+        .white_balance
+        .as_deref()
+        .map(super::vision::parse_white_balance)
+        .transpose()?;
     let mut geo = Geometry::from_flags(
         args.camera.as_deref(),
         args.robot.as_deref(),
