@@ -492,6 +492,41 @@ fn excess_green_passes(bgr: &Mat) -> Result<Mat, DetectError> {
     Ok(e8)
 }
 
+/// The 8-connected components of `mask` of which at least `share` of the
+/// pixels are set in `strong` (both 8-bit, 0 or 255, of one size).
+pub fn keep_components_with_share(
+    mask: &Mat,
+    strong: &Mat,
+    share: f64,
+) -> Result<Mat, DetectError> {
+    let mut labels = Mat::default();
+    let n = imgproc::connected_components(mask, &mut labels, 8, core::CV_32S)?;
+    let lab = labels.data_typed::<i32>()?;
+    let st = strong.data_bytes()?;
+    if st.len() != lab.len() {
+        return Err(DetectError::Frame(format!(
+            "masks of {} and {} pixels",
+            lab.len(),
+            st.len()
+        )));
+    }
+    let n = n.max(1) as usize;
+    let (mut total, mut hit) = (vec![0usize; n], vec![0usize; n]);
+    for (l, s) in lab.iter().zip(st) {
+        let l = *l as usize;
+        total[l] += 1;
+        hit[l] += usize::from(*s != 0);
+    }
+    let mut out = mask.clone();
+    for (o, l) in out.data_bytes_mut()?.iter_mut().zip(lab) {
+        let l = *l as usize;
+        if l > 0 && (hit[l] as f64) < share * total[l] as f64 {
+            *o = 0;
+        }
+    }
+    Ok(out)
+}
+
 /// The connected components (8-connected) of `mask` that have at least one
 /// pixel in `marker`. By runs: each row's runs of set pixels, joined
 /// (union-find) with the runs of the row above that they touch, then the
@@ -661,6 +696,59 @@ fn chroma_bin(a: u8, b: u8) -> usize {
     (f64::from(q).sqrt() as usize).min(181)
 }
 
+/// The 256-bin histogram of 8-bit values.
+fn histogram(values: &[u8]) -> [usize; 256] {
+    let mut hist = [0usize; 256];
+    for v in values {
+        hist[usize::from(*v)] += 1;
+    }
+    hist
+}
+
+/// The upper edge of the greenness of the frame's neutral ground (bench,
+/// mesh, pots, soil), when it is the frame's most common greenness: its
+/// mode `m` within [`NEUTRAL_MODE_BAND`] of neutral (128), plus
+/// [`NEUTRAL_SPREAD`] times its spread on the side away from the leaves
+/// (`m` less the 32nd percentile of the values below it, at least 2),
+/// never below `floor`; `None` otherwise (a green mat, or a frame of
+/// leaves). Greenness above it is not the ground's.
+fn neutral_upper(hist: &[usize; 256], floor: f64) -> Option<f64> {
+    // (The last of equal counts.)
+    let m = (0..256).max_by_key(|&i| hist[i])?;
+    if hist[m] == 0 || (m as f64 - 128.0).abs() > NEUTRAL_MODE_BAND {
+        return None;
+    }
+    let below = &hist[..m];
+    let spread = histogram_percentile(below, 32).map_or(0, |p| m - p);
+    Some((m as f64 + NEUTRAL_SPREAD * (spread as f64).max(2.0)).max(floor))
+}
+
+/// See [`neutral_upper`].
+const NEUTRAL_MODE_BAND: f64 = 12.0;
+/// See [`neutral_upper`].
+const NEUTRAL_SPREAD: f64 = 3.0;
+
+/// A frame's vivid leaves can put Otsu's greenness threshold between them
+/// and a duller plant's (dark or silvered leaves, another variety), whose
+/// pixels then fall short of it by a few units: of the plants missed on
+/// the held-out seeds with no region of their own, most had their median
+/// greenness 5-15 under the threshold and well over the bench's. So the
+/// leaves are kept by hysteresis: the pixels passing a low threshold just
+/// above the neutral ground's greenness ([`neutral_upper`]) form
+/// components, and a component is leaves when at least this share of its
+/// pixels pass Otsu's threshold too (a pale greenish wall or mat has few).
+/// Against Otsu's threshold alone (plants found / false plants): fixtures
+/// 315 / 1 unchanged, five standard seeds 1682 / 31 unchanged, five
+/// held-out seeds 1644 / 24 -> 1650 / 22, unseen standard 666 / 17 -> 668
+/// / 15, unseen held-out 349 / 2 unchanged, 1280 x 960 standard 655 / 15
+/// -> 656 / 15, held-out 692 / 8 -> 692 / 7 (2026-12-22). Without the
+/// share (the low threshold alone) the fixtures and the standard seeds
+/// each gained a false plant (a pale grey-green wall on fixture 0); a
+/// share of 0.1 gained one on the 1280 x 960 standard seeds; a spread of
+/// 2.5 found more plants (+14) for more false ones on the standard seeds,
+/// 5 changed next to nothing.
+const HYSTERESIS_STRONG_SHARE: f64 = 0.3;
+
 /// The lowest greenness threshold: a* at least 6 units toward green in a
 /// frame of ordinary colourfulness, down to 3 units in a washed-out one
 /// (90th percentile of chroma under [`COLOURFUL_CHROMA`]): on the fixtures
@@ -724,8 +812,20 @@ pub fn compute(small: &Mat, p: &DetectParams) -> Result<Masks, DetectError> {
     // is as green but whose a* is not: both must agree. (An Otsu threshold
     // on excess green as well lost a tenth of the plants on the fixtures.)
     let (lightness, g8, chroma_p90) = lightness_and_greenness(small)?;
-    let g_otsu = otsu_above(g8.data_bytes()?, 0).max(greenness_floor(chroma_p90));
-    let leaf = leaf_pixels(small, &g8, exg_to_u8(p.exg_floor), g_otsu)?;
+    let floor = greenness_floor(chroma_p90);
+    let g_otsu = otsu_above(g8.data_bytes()?, 0).max(floor);
+    let exg = exg_to_u8(p.exg_floor);
+    let strong = leaf_pixels(small, &g8, exg, g_otsu)?;
+    // Where the frame's vivid leaves put Otsu's threshold above a duller
+    // plant's, the duller plant is kept by hysteresis (see
+    // `HYSTERESIS_STRONG_SHARE`).
+    let leaf = match neutral_upper(&histogram(g8.data_bytes()?), floor).filter(|l| *l < g_otsu) {
+        Some(low) => {
+            let weak = leaf_pixels(small, &g8, exg, low)?;
+            keep_components_with_share(&weak, &strong, HYSTERESIS_STRONG_SHARE)?
+        }
+        None => strong,
+    };
     // Marbled leaves (silver rings on dark green) break up at working
     // resolution into specks that the opening below would drop: closed
     // first (see `LEAF_CLOSE_RADIUS`).
@@ -1146,6 +1246,49 @@ mod tests {
                 .map(|&i| (i & 255, (i >> 8) & 255, i >> 16, a[i], b[i]))
                 .collect::<Vec<_>>()
         );
+    }
+
+    #[test]
+    fn the_neutral_grounds_upper_edge_is_its_mode_and_spread() {
+        // A bench about 130 (spread 4 below its mode), leaves at 200.
+        let mut hist = [0usize; 256];
+        for (v, n) in [(124, 300), (126, 600), (128, 900), (130, 1000), (200, 700)] {
+            hist[v] = n;
+        }
+        // 32nd percentile of the values below 130: 126; 130 + 3 * 4.
+        assert_eq!(neutral_upper(&hist, 100.0), Some(142.0));
+        // Never below the floor.
+        assert_eq!(neutral_upper(&hist, 152.0), Some(152.0));
+        // A green mat (mode 170) or a frame of leaves: none.
+        hist[170] = 5000;
+        assert_eq!(neutral_upper(&hist, 152.0), None);
+        assert_eq!(neutral_upper(&[0; 256], 152.0), None);
+    }
+
+    #[test]
+    fn components_are_kept_by_their_share_of_strong_pixels() {
+        // Two blobs: the left one half strong, the right one a tenth.
+        let mut weak = Mat::new_rows_cols_with_default(20, 40, CV_8U, Scalar::all(0.0)).unwrap();
+        let mut strong = weak.clone();
+        for y in 5..15 {
+            for x in 2..12 {
+                *weak.at_2d_mut::<u8>(y, x).unwrap() = 255;
+                if x < 7 {
+                    *strong.at_2d_mut::<u8>(y, x).unwrap() = 255;
+                }
+            }
+            for x in 25..35 {
+                *weak.at_2d_mut::<u8>(y, x).unwrap() = 255;
+                if x == 25 {
+                    *strong.at_2d_mut::<u8>(y, x).unwrap() = 255;
+                }
+            }
+        }
+        let kept = keep_components_with_share(&weak, &strong, 0.3).unwrap();
+        assert_eq!(*kept.at_2d::<u8>(10, 5).unwrap(), 255);
+        assert_eq!(*kept.at_2d::<u8>(10, 30).unwrap(), 0);
+        let all = keep_components_with_share(&weak, &strong, 0.05).unwrap();
+        assert_eq!(*all.at_2d::<u8>(10, 30).unwrap(), 255);
     }
 
     #[test]
