@@ -287,10 +287,11 @@ fn eval_refuses_a_missing_folder_and_scores_the_committed_fixtures() {
         s["canopy_radius_err_pct"]["median"].as_f64().unwrap() <= 4.0,
         "{s}"
     );
-    // Empty pots: 31 of 41 found, 2 false (27 and 2 before the grid's
+    // Empty pots: 32 of 41 found, 2 false (27 and 2 before the grid's
     // nodes were searched for them, 30 and 2 before the bare rims, 32 and
     // 2 before the leaves' closing, 31 and 1 before a pattern's empty
-    // nodes counted against it).
+    // nodes counted against it, 31 and 2 before rim-less stems on bare
+    // soil were taken for empty pots).
     assert!(s["empty_found"].as_u64().unwrap() >= 31, "{s}");
     assert!(s["empty_false"].as_u64().unwrap() <= 3, "{s}");
 }

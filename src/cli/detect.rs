@@ -52,10 +52,9 @@ pub struct Args {
     /// Worker threads over images.
     #[arg(long, default_value_t = 2)]
     pub threads: usize,
-    /// Gains R:G:B that undo the colour of the cell's light, measured with
-    /// `serra vision white-balance` (e.g. under LED grow lights).
-    #[arg(long, value_name = "R:G:B")]
-    pub white_balance: Option<String>,
+    /// The light's colour to undo.
+    #[command(flatten)]
+    pub light: super::vision::LightArgs,
 }
 
 pub use serra_vision::detect::DEFAULT_POT_DIAMETER_MM;
@@ -362,11 +361,7 @@ pub fn params_from(
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let images = expand_images(&args.images)?;
     let mut params = params_from(args.mm_per_px, args.pot_diameter_mm)?;
-    params.white_balance_rgb = args
-        .white_balance
-        .as_deref()
-        .map(super::vision::parse_white_balance)
-        .transpose()?;
+    params.white_balance_rgb = args.light.gains()?;
     let geo = Geometry::from_flags(
         args.camera.as_deref(),
         args.robot.as_deref(),

@@ -52,10 +52,9 @@ pub struct Args {
     /// Worker threads over images.
     #[arg(long, default_value_t = 2)]
     pub threads: usize,
-    /// Gains R:G:B that undo the colour of the cell's light (as `serra
-    /// detect --white-balance`).
-    #[arg(long, value_name = "R:G:B")]
-    pub white_balance: Option<String>,
+    /// The light's colour to undo.
+    #[command(flatten)]
+    pub light: super::vision::LightArgs,
 }
 
 /// Read a poses file: image file name -> commands.
@@ -115,11 +114,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let images = expand_images(&args.images)?;
     let poses = args.poses.as_deref().map(read_poses).transpose()?;
     let mut params = params_from(None, Some(args.pot_diameter_mm))?;
-    params.white_balance_rgb = args
-        .white_balance
-        .as_deref()
-        .map(super::vision::parse_white_balance)
-        .transpose()?;
+    params.white_balance_rgb = args.light.gains()?;
     let mut geo = Geometry::from_flags(
         args.camera.as_deref(),
         args.robot.as_deref(),

@@ -115,6 +115,26 @@ pub fn parse_pose(s: &str) -> anyhow::Result<[f64; 3]> {
     })
 }
 
+/// The light's colour to undo, as `serra detect`, `serra map` and `serra
+/// vision eval` take it.
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct LightArgs {
+    /// Gains R:G:B that undo the colour of the cell's light, measured with
+    /// `serra vision white-balance` (e.g. under LED grow lights).
+    #[arg(long, value_name = "R:G:B")]
+    pub white_balance: Option<String>,
+}
+
+impl LightArgs {
+    /// The gains, or an input error naming what is wrong.
+    pub fn gains(&self) -> anyhow::Result<Option<[f64; 3]>> {
+        self.white_balance
+            .as_deref()
+            .map(parse_white_balance)
+            .transpose()
+    }
+}
+
 /// `--white-balance R:G:B`: the three channel gains, each checked by
 /// `WhiteBalance::new` (finite, within its range).
 pub fn parse_white_balance(s: &str) -> anyhow::Result<[f64; 3]> {

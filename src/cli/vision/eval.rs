@@ -36,10 +36,10 @@ pub struct EvalArgs {
     /// several comma-separated.
     #[arg(long, value_name = "SPEC")]
     pub relight: Option<String>,
-    /// Gains R:G:B that undo the light's colour (as `serra detect
-    /// --white-balance`), applied by the detector after any relighting.
-    #[arg(long, value_name = "R:G:B")]
-    pub white_balance: Option<String>,
+    /// The light's colour to undo (applied by the detector after any
+    /// relighting).
+    #[command(flatten)]
+    pub light: super::LightArgs,
     /// Pallet pot patterns.
     #[command(flatten)]
     pub pallet: crate::cli::detect::PalletArgs,
@@ -68,11 +68,7 @@ pub fn run(a: EvalArgs) -> anyhow::Result<ExitCode> {
         .transpose()
         .map_err(|e| input_error(format!("--relight: {e}")))?
         .filter(|r| !r.is_identity());
-    let white_balance = a
-        .white_balance
-        .as_deref()
-        .map(super::parse_white_balance)
-        .transpose()?;
+    let white_balance = a.light.gains()?;
     let images = expand_images(std::slice::from_ref(&a.fixtures))?;
     let robot = RobotModel::nominal();
     let mut base = params_from(None, Some(a.pot_diameter_mm))?;

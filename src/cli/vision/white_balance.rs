@@ -23,12 +23,11 @@ pub struct WhiteBalanceArgs {
     pub json: bool,
 }
 
-/// `X,Y,W,H` as four integers.
+/// `X,Y,W,H` as four whole numbers.
 fn parse_region(s: &str) -> anyhow::Result<(i32, i32, i32, i32)> {
-    let v: Vec<&str> = s.split(',').map(str::trim).collect();
-    let parsed: Option<Vec<i32>> = v.iter().map(|t| t.parse::<i32>().ok()).collect();
-    match parsed.as_deref() {
-        Some(&[x, y, w, h]) => Ok((x, y, w, h)),
+    let whole = |v: f64| (v.fract() == 0.0 && v.abs() <= f64::from(i32::MAX)).then_some(v as i32);
+    match crate::cli::numbers::<4>(s, ',').map(|v| v.map(whole)) {
+        Ok([Some(x), Some(y), Some(w), Some(h)]) => Ok((x, y, w, h)),
         _ => Err(input_error(format!(
             "--region {s:?}: expected four whole numbers X,Y,W,H (px)"
         ))),

@@ -542,10 +542,16 @@ mod tests {
     /// The canopy's share of the disc of radius `rr` (px) about the node
     /// at (262, 150) in `parts`' masks.
     fn canopy_share_at_node(parts: &Parts, rr: f64) -> f64 {
+        canopy_share_at(parts, (262.0, 150.0), rr)
+    }
+
+    /// The canopy's share of the disc of radius `rr` (px) about `c` in
+    /// `parts`' masks.
+    fn canopy_share_at(parts: &Parts, c: (f64, f64), rr: f64) -> f64 {
         let m = &parts.masks;
         let (w, h) = (m.canopy.cols() as usize, m.canopy.rows() as usize);
         let canopy = m.canopy.data_bytes().unwrap();
-        pot::disc_share(w, h, (262.0, 150.0), rr, |i| canopy[i] != 0)
+        pot::disc_share(w, h, c, rr, |i| canopy[i] != 0)
     }
 
     /// The square grid of 112 px through (150, 150).
@@ -693,10 +699,7 @@ mod tests {
         };
         let at = |y: i32| {
             let parts = Parts::of(&draw(y));
-            let m = &parts.masks;
-            let (w, h) = (m.canopy.cols() as usize, m.canopy.rows() as usize);
-            let canopy = m.canopy.data_bytes().unwrap().to_vec();
-            let share = pot::disc_share(w, h, (300.0, f64::from(y)), 20.0, |i| canopy[i] != 0);
+            let share = canopy_share_at(&parts, (300.0, f64::from(y)), 20.0);
             let f = parts.frame([209.5, 149.5]);
             let circle = [(300.0, f64::from(y), 40.0)];
             let got = under_canopy(&f, &circle, None, &[[100.0, 150.0]]).unwrap();

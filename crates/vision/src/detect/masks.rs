@@ -744,9 +744,10 @@ const NEUTRAL_SPREAD: f64 = 3.0;
 /// -> 656 / 15, held-out 692 / 8 -> 692 / 7 (2026-12-22). Without the
 /// share (the low threshold alone) the fixtures and the standard seeds
 /// each gained a false plant (a pale grey-green wall on fixture 0); a
-/// share of 0.1 gained one on the 1280 x 960 standard seeds; a spread of
-/// 2.5 found more plants (+14) for more false ones on the standard seeds,
-/// 5 changed next to nothing.
+/// share of 0.1 gained one on the 1280 x 960 standard seeds, of 0.45
+/// lost 2 plants; a spread of 2.5 (at a share of 0.1) found 3 plants more
+/// over the looks for 2 more false ones, and of 5 (without the share)
+/// changed next to nothing.
 const HYSTERESIS_STRONG_SHARE: f64 = 0.3;
 
 /// The lowest greenness threshold: a* at least 6 units toward green in a
@@ -762,15 +763,12 @@ fn greenness_floor(chroma_p90: f64) -> f64 {
 /// frame as colourful as the floor of [`greenness_floor`] expects.
 const COLOURFUL_CHROMA: f64 = 25.0;
 
-/// Otsu's threshold over the histogram bins at or above `from` (the
-/// greenish pixels only: blue mats, black pots and shadows below `from`
-/// would otherwise split off first and leave bench and soil with the
-/// leaves).
-pub fn otsu_above(values: &[u8], from: usize) -> f64 {
-    let mut hist = [0f64; 256];
-    for v in values {
-        hist[*v as usize] += 1.0;
-    }
+/// Otsu's threshold over the bins at or above `from` of the histogram of
+/// 8-bit values `hist` (the greenish pixels only: blue mats, black pots and
+/// shadows below `from` would otherwise split off first and leave bench
+/// and soil with the leaves).
+pub fn otsu_above(hist: &[usize; 256], from: usize) -> f64 {
+    let hist = hist.map(|c| c as f64);
     let bins = &hist[from.min(255)..];
     let total: f64 = bins.iter().sum();
     if total < 1.0 {
@@ -813,13 +811,14 @@ pub fn compute(small: &Mat, p: &DetectParams) -> Result<Masks, DetectError> {
     // on excess green as well lost a tenth of the plants on the fixtures.)
     let (lightness, g8, chroma_p90) = lightness_and_greenness(small)?;
     let floor = greenness_floor(chroma_p90);
-    let g_otsu = otsu_above(g8.data_bytes()?, 0).max(floor);
+    let g_hist = histogram(g8.data_bytes()?);
+    let g_otsu = otsu_above(&g_hist, 0).max(floor);
     let exg = exg_to_u8(p.exg_floor);
     let strong = leaf_pixels(small, &g8, exg, g_otsu)?;
     // Where the frame's vivid leaves put Otsu's threshold above a duller
     // plant's, the duller plant is kept by hysteresis (see
     // `HYSTERESIS_STRONG_SHARE`).
-    let leaf = match neutral_upper(&histogram(g8.data_bytes()?), floor).filter(|l| *l < g_otsu) {
+    let leaf = match neutral_upper(&g_hist, floor).filter(|l| *l < g_otsu) {
         Some(low) => {
             let weak = leaf_pixels(small, &g8, exg, low)?;
             keep_components_with_share(&weak, &strong, HYSTERESIS_STRONG_SHARE)?
