@@ -12,6 +12,18 @@ fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
+/// The committed fixtures' folder, or `None` (saying which check is
+/// skipped) when the checkout has none.
+fn committed_fixtures(check: &str) -> Option<PathBuf> {
+    let fixtures = root().join("fixtures/images");
+    if fixtures.is_dir() {
+        Some(fixtures)
+    } else {
+        eprintln!("skipping {check}: {} is absent", fixtures.display());
+        None
+    }
+}
+
 /// A synthetic frame: the vision crate's test pallet, written as PNG by
 /// the binary's own dependency chain (`serra fixtures` may not exist yet),
 /// so we draw it with plain PNG encoding here.
@@ -223,14 +235,9 @@ fn map_merges_views_into_a_valid_plant_map() {
 fn eval_refuses_a_missing_folder_and_scores_the_committed_fixtures() {
     let out = serra(&["vision", "eval", "--fixtures", "/nonexistent/fixtures"]);
     assert_eq!(out.status.code(), Some(2));
-    let fixtures = root().join("fixtures/images");
-    if !fixtures.is_dir() {
-        eprintln!(
-            "skipping the fixture evaluation: {} is absent",
-            fixtures.display()
-        );
+    let Some(fixtures) = committed_fixtures("the fixture evaluation") else {
         return;
-    }
+    };
     let s = eval_summary(&fixtures, &[]);
     for k in [
         "recall",
@@ -315,14 +322,9 @@ fn the_pallet_patterns_find_plants_under_closed_canopies_and_bad_ones_are_refuse
         );
         assert!(out.stdout.is_empty(), "{bad}");
     }
-    let fixtures = root().join("fixtures/images");
-    if !fixtures.is_dir() {
-        eprintln!(
-            "skipping the pattern evaluation: {} is absent",
-            fixtures.display()
-        );
+    let Some(fixtures) = committed_fixtures("the pattern evaluation") else {
         return;
-    }
+    };
     // Without the patterns the grid comes from the rims alone, as before
     // them (2026-12-22: recall 0.946 and precision 0.965 without, 0.981
     // and 0.984 with the cell's three; the dense pallets 0.825 -> 0.982).
@@ -360,11 +362,7 @@ fn eval_relights_the_fixtures_and_refuses_a_bad_relighting_by_name() {
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("relight cast"), "{err}");
-    if !fixtures.is_dir() {
-        eprintln!(
-            "skipping the relit evaluation: {} is absent",
-            fixtures.display()
-        );
+    if committed_fixtures("the relit evaluation").is_none() {
         return;
     }
     // A frame at 0.6 of the exposure: still most plants (0.899 measured).
@@ -433,14 +431,9 @@ fn a_grey_card_measures_the_light_and_its_gains_restore_the_plants_under_it() {
     ]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("--white-balance"));
-    let fixtures = root().join("fixtures/images");
-    if !fixtures.is_dir() {
-        eprintln!(
-            "skipping the relit fixtures: {} is absent",
-            fixtures.display()
-        );
+    let Some(fixtures) = committed_fixtures("the relit fixtures") else {
         return;
-    }
+    };
     // The fixtures under that light: recall 0.741 as they come, 0.994
     // with the measured gains (2026-12-22).
     let wb = v["white_balance"].as_str().unwrap().to_string();
@@ -667,11 +660,9 @@ fn a_reader_that_stops_early_ends_serra_detect_quietly() {
     // writing when its reader goes away; it must end without a panic.
     use std::io::Read;
     use std::process::{Command, Stdio};
-    let fixtures = root().join("fixtures/images");
-    if !fixtures.is_dir() {
-        eprintln!("skipping: {} is absent", fixtures.display());
+    let Some(fixtures) = committed_fixtures("the streamed detection") else {
         return;
-    }
+    };
     let cam = root().join("fixtures/camera.toml");
     let mut child = Command::new(env!("CARGO_BIN_EXE_serra"))
         .args(["detect", "--json", "--camera"])
