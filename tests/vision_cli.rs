@@ -103,6 +103,7 @@ fn detect_prints_the_contract_json_and_reports_bad_files_without_losing_others()
             "canopy_area_px",
             "flowers",
             "free_directions_deg",
+            "free_directions_rim_seen",
             "confidence",
             "center_mm",
         ] {
@@ -273,15 +274,22 @@ fn eval_refuses_a_missing_folder_and_scores_the_committed_fixtures() {
         "{s}"
     );
     assert!(s["flower_count_exact"].as_f64().unwrap() >= 0.44, "{s}");
-    // Free directions scored against the truth's rim cover (71.3 % of 275
-    // in free sectors, 72.5 % of the free runs found, measured).
+    // Free directions scored against the truth's rim cover: the rim in
+    // sight and room for the stem's margin first (see
+    // `measure::free_directions`), 71.7 % of 159 in free sectors (69.3 % of
+    // 251 with the leaves' absence alone), 27 of 138 plants given a blocked
+    // one (56 before), 73 of the 106 with a free gap given one and none
+    // blocked (51 before); 48.0 % of the free runs found (67.2 % before),
+    // measured.
     let free = &s["free_directions"];
-    assert!(free["reported"].as_u64().unwrap() >= 200, "{s}");
+    assert!(free["reported"].as_u64().unwrap() >= 140, "{s}");
     assert!(
-        s["free_direction_precision"].as_f64().unwrap() >= 0.65,
+        s["free_direction_precision"].as_f64().unwrap() >= 0.69,
         "{s}"
     );
-    assert!(s["free_run_recall"].as_f64().unwrap() >= 0.65, "{s}");
+    assert!(s["free_plants_misled"].as_f64().unwrap() <= 0.25, "{s}");
+    assert!(s["free_plants_served"].as_f64().unwrap() >= 0.62, "{s}");
+    assert!(s["free_run_recall"].as_f64().unwrap() >= 0.45, "{s}");
     let fitted = &s["centre_err_mm_rim_fitted"];
     assert!(fitted["n"].as_u64().unwrap() >= 150, "{s}");
     assert!(fitted["median"].as_f64().unwrap() <= 3.5, "{s}");

@@ -300,6 +300,7 @@ pub fn to_json(path: &Path, d: &FrameDetections, mapper: Option<&BaseMapper>) ->
                 "canopy_area_px": p.canopy_area_px,
                 "flowers": p.flowers,
                 "free_directions_deg": p.free_directions_deg,
+                "free_directions_rim_seen": p.free_directions_rim_seen,
                 "confidence": p.confidence,
                 "center_mm": mm(p.center_px),
                 "clipped": p.clipped,

@@ -75,6 +75,18 @@ pub enum DetectError {
     OpenCv(#[from] opencv::Error),
 }
 
+/// [`DetectParams::free_rim_support`]'s default. On the committed
+/// fixtures, five standard and five held-out sets (2026-12-22, with the
+/// stem margins of `measure::stem_margin`, by the surest rule of
+/// `measure::free_directions` alone; `serra vision eval`), plants given a
+/// blocked free direction 3.6 / 2.9 / 3.1 % at 0.35, 2.9 / 2.5 /
+/// 2.1 % at 0.5 and 1.4 / 1.5 / 1.8 % at 0.65; plants with a free gap
+/// given one and none blocked 44.3 / 50.5 / 69.3 %, 45.3 / 49.8 / 68.5 %
+/// and 41.5 / 49.1 / 67.8 %.
+fn default_free_rim_support() -> f64 {
+    0.5
+}
+
 /// Tunable parameters of the detector. Lengths in full-resolution pixels.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct DetectParams {
@@ -105,6 +117,11 @@ pub struct DetectParams {
     pub crown_weight: f64,
     /// Leaf occupancy below which a rim sector is free for a nozzle.
     pub free_occupancy: f64,
+    /// Share of a rim sector's arc whose edge must show for the sector to
+    /// be free (see `measure::free_directions`): where no rim shows, the
+    /// stem is seldom where it was put, and the leaves are over the rim.
+    #[serde(default = "default_free_rim_support")]
+    pub free_rim_support: f64,
     /// Smallest free gap reported (deg).
     pub min_free_gap_deg: f64,
     /// Look for the laser spot in every frame.
@@ -153,6 +170,7 @@ impl Default for DetectParams {
             flower_weight: 0.5,
             crown_weight: 3.0,
             free_occupancy: 0.25,
+            free_rim_support: default_free_rim_support(),
             min_free_gap_deg: 15.0,
             laser: true,
             laser_beam_px: None,
@@ -196,6 +214,17 @@ impl DetectParams {
 
     /// Check the values.
     pub fn validate(&self) -> Result<(), DetectError> {
+        for (field, v) in [
+            ("free_occupancy", self.free_occupancy),
+            ("free_rim_support", self.free_rim_support),
+        ] {
+            if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
+                return Err(DetectError::Param {
+                    field,
+                    reason: format!("{v} is not a share in [0, 1]"),
+                });
+            }
+        }
         if let Some(g) = self.white_balance_rgb {
             white_balance::WhiteBalance::new(g)?;
         }
@@ -266,6 +295,10 @@ pub struct PlantDetection {
     pub flowers: u32,
     /// Image-space azimuths (deg, 0 = +u, 90 = +v) of free gaps at the rim.
     pub free_directions_deg: Vec<f64>,
+    /// Whether the rim's edge shows at the free directions (surer), else
+    /// only the leaves' absence says they are free.
+    #[serde(default)]
+    pub free_directions_rim_seen: bool,
     /// Confidence in [0, 1].
     pub confidence: f64,
     /// The canopy touches the image border (radius and area may be short).
@@ -1169,6 +1202,31 @@ mod tests {
         .unwrap()
         .to_string();
         assert!(err.contains("pot_radius_px"), "{err}");
+        for (field, p) in [
+            (
+                "free_rim_support",
+                DetectParams {
+                    free_rim_support: 1.5,
+                    ..Default::default()
+                },
+            ),
+            (
+                "free_occupancy",
+                DetectParams {
+                    free_occupancy: f64::NAN,
+                    ..Default::default()
+                },
+            ),
+        ] {
+            let err = p.validate().unwrap_err().to_string();
+            assert!(err.contains(field), "{err}");
+        }
+        // A parameters file from before the rim support was asked for
+        // reads with its default.
+        let mut v = serde_json::to_value(DetectParams::default()).unwrap();
+        v.as_object_mut().unwrap().remove("free_rim_support");
+        let old: DetectParams = serde_json::from_value(v).unwrap();
+        assert_eq!(old.free_rim_support, default_free_rim_support());
     }
 
     #[test]

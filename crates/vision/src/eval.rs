@@ -213,7 +213,8 @@ pub fn evaluate_frame(d: &FrameDetections, gt: &GroundTruth, robot: &RobotModel)
         let flower_err = (!p.clipped).then(|| i64::from(p.flowers) - i64::from(t.flowers));
         let free = (!p.clipped)
             .then(|| free_directions::score_plant(t, &p.free_directions_deg, min_gap))
-            .flatten();
+            .flatten()
+            .map(|f| f.with_rim_seen(p.free_directions_rim_seen));
         if let Some(f) = free {
             e.free_directions += f;
         }
@@ -377,6 +378,14 @@ pub struct Summary {
     pub free_direction_precision: f64,
     /// The share of the truth's free runs holding a reported direction.
     pub free_run_recall: f64,
+    /// The share of the plants with a true free run given at least one
+    /// direction and none blocked (see [`free_directions`]).
+    pub free_plants_served: f64,
+    /// The share of the plants scored given a blocked direction.
+    pub free_plants_misled: f64,
+    /// [`Summary::free_direction_precision`] of the directions where the
+    /// detector saw the rim (`free_directions_rim_seen`).
+    pub free_direction_precision_rim_seen: f64,
     /// Laser spot error (px).
     pub laser_err_px: Stats,
     /// Laser spot error (mm).
@@ -456,6 +465,12 @@ fn summarise_refs(frames: &[&FrameEval]) -> Summary {
         free_directions: free,
         free_direction_precision: ratio(free.reported - free.blocked, free.reported),
         free_run_recall: ratio(free.runs_found, free.true_runs),
+        free_plants_served: ratio(free.plants_served, free.plants_with_gap),
+        free_plants_misled: ratio(free.plants_misled, free.plants),
+        free_direction_precision_rim_seen: ratio(
+            free.rim_seen_reported - free.rim_seen_blocked,
+            free.rim_seen_reported,
+        ),
         laser_missed: frames.iter().filter(|e| e.laser_missed).count(),
         laser_false: frames.iter().filter(|e| e.laser_false).count(),
         empty_found: sum(|e| e.empty_found),
@@ -530,6 +545,7 @@ mod tests {
             outline: Vec::new(),
             flowers: 0,
             free_directions_deg: Vec::new(),
+            free_directions_rim_seen: false,
             confidence: 0.5,
             clipped: false,
         };

@@ -614,6 +614,7 @@ mod tests {
             outline: vec![],
             flowers: 1,
             free_directions_deg: vec![0.0],
+            free_directions_rim_seen: true,
             confidence: 0.9,
             clipped,
         })

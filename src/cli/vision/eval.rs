@@ -183,6 +183,18 @@ pub fn run(a: EvalArgs) -> anyhow::Result<ExitCode> {
             100.0 * s.free_direction_precision,
             100.0 * s.free_run_recall
         );
+        println!(
+            "free, rim seen    {} reported, {:.1} % in free sectors of the true rim",
+            s.free_directions.rim_seen_reported,
+            100.0 * s.free_direction_precision_rim_seen
+        );
+        println!(
+            "free per plant    {:.1} % of the {} plants with a free gap given one and none blocked; {:.1} % of {} given a blocked one",
+            100.0 * s.free_plants_served,
+            s.free_directions.plants_with_gap,
+            100.0 * s.free_plants_misled,
+            s.free_directions.plants
+        );
         println!("laser spot        {}", fmt_stats(&s.laser_err_px, "px"));
         println!("laser spot        {}", fmt_stats(&s.laser_err_mm, "mm"));
         println!(

@@ -384,6 +384,16 @@ fn cell_measure(
     }
     let rp = pot_radius.map_or(f.r, |r| r / s);
     let canopy_r = ext.radius().unwrap_or(rp);
+    let support = f
+        .edges
+        .arc_support(stem, pot_radius.unwrap_or(f.r * s), measure::SECTORS);
+    let sight = measure::RimSight {
+        c,
+        rp,
+        margin: measure::stem_margin(pot_radius.is_some(), f.r),
+        support: &support,
+    };
+    let free = measure::free_directions(canopy, (w, h), &sight, f.params);
     let centre = if area > 0.0 {
         measure::work_to_full(f.scale, su / area, sv / area)
     } else {
@@ -405,7 +415,8 @@ fn cell_measure(
         canopy_area_px: area * sx * sy,
         outline: Vec::new(),
         flowers,
-        free_directions_deg: measure::free_directions(canopy, w, h, c, rp, f.params),
+        free_directions_deg: free.deg,
+        free_directions_rim_seen: free.rim_seen,
         confidence: confidence.clamp(0.0, 1.0),
         clipped: border,
     })

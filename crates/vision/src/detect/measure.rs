@@ -320,7 +320,14 @@ pub fn measure_all(
             .collect();
         let flowers = count_flowers(m, labels, label, a, w, r)?;
         let rp = pot_r.map(|v| v / s).unwrap_or(r);
-        let free = free_directions(canopy, w, h, (cwx, cwy), rp, p);
+        let support = edges.arc_support(center, pot_r.unwrap_or(r_frame), SECTORS);
+        let sight = RimSight {
+            c: (cwx, cwy),
+            rp,
+            margin: stem_margin(pot_r.is_some(), r),
+            support: &support,
+        };
+        let free = free_directions(canopy, (w, h), &sight, p);
         let clipped = a.border;
         let fill = (a.area / (std::f64::consts::PI * r * r)).min(1.0);
         let mut confidence = 0.45 + 0.35 * fill + if pot_r.is_some() { 0.2 } else { 0.1 };
@@ -335,7 +342,8 @@ pub fn measure_all(
             canopy_area_px: a.area * sx * sy,
             outline,
             flowers,
-            free_directions_deg: free,
+            free_directions_deg: free.deg,
+            free_directions_rim_seen: free.rim_seen,
             confidence: confidence.clamp(0.0, 1.0),
             clipped,
         });
@@ -835,24 +843,98 @@ pub(crate) fn count_flowers_in(
         .sum())
 }
 
-/// Image-space azimuths (deg) of the gaps in the canopy over the rim: the
-/// centres of runs of rim sectors whose leaf occupancy (in an annulus just
-/// outside the rim) is below [`DetectParams::free_occupancy`].
+/// How far (pot radii) a rim-fitted stem may be from its pot's centre, for
+/// the free directions: the fits' median error is 1-3 mm, and a sector is
+/// free by the surest rule of [`free_directions`] only where the sectors a
+/// margin either side of it are too. By that rule alone, against no
+/// margins (the rim's edge asked for in both), plants given a blocked
+/// free direction on the fixtures, five standard and five held-out sets
+/// 10.9 / 11.2 / 13.5 % -> 2.9 / 2.5 / 2.1 %, plants with a free gap given
+/// one and none blocked 57.5 / 59.7 / 68.3 % -> 45.3 / 49.8 / 68.5 %
+/// (2026-12-22): the margin's angular part does it (without it 8-11 %
+/// misled), the radial part adds 1-2 points.
+pub const STEM_MARGIN_RIM: f64 = 0.05;
+
+/// As [`STEM_MARGIN_RIM`] for a stem put where the canopy or the pot grid
+/// puts it (median error about 12 mm): with no rim fitted, most sectors
+/// show no rim edge anyway.
+pub const STEM_MARGIN_PLACED: f64 = 0.15;
+
+/// The margin (working px) about a stem for its free directions, for a pot
+/// radius `r` (working px).
+pub fn stem_margin(rim_fitted: bool, r: f64) -> f64 {
+    r * if rim_fitted {
+        STEM_MARGIN_RIM
+    } else {
+        STEM_MARGIN_PLACED
+    }
+}
+
+/// Where a plant's rim is looked at for its free directions.
+#[derive(Debug, Clone, Copy)]
+pub struct RimSight<'a> {
+    /// The stem (working px).
+    pub c: (f64, f64),
+    /// The rim radius (working px).
+    pub rp: f64,
+    /// How far (working px) the stem may be from `c` (see [`stem_margin`]).
+    pub margin: f64,
+    /// Per sector of [`SECTORS`], the share of the rim's arc whose edge
+    /// shows (see `pot::RimEdges::arc_support`).
+    pub support: &'a [f64],
+}
+
+/// A plant's free directions (see [`free_directions`]).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct FreeDirections {
+    /// Image-space azimuths (deg), increasing.
+    pub deg: Vec<f64>,
+    /// Whether the rim's edge shows at them (else only the leaves' absence
+    /// says they are free).
+    pub rim_seen: bool,
+}
+
+/// The gaps in the canopy over the rim, as the middles (image azimuths,
+/// deg) of runs of at least [`DetectParams::min_free_gap_deg`] of rim
+/// sectors, surest first: where the rim's edge shows (at least
+/// [`DetectParams::free_rim_support`] of the arc) and the leaf occupancy
+/// of an annulus about the rim is below [`DetectParams::free_occupancy`],
+/// each sector with its neighbours within the stem's margin; failing any,
+/// the same without the margin; failing any, where only the occupancy is
+/// low.
+///
+/// A sector whose annulus holds no leaves but shows no rim either is most
+/// often one looked at about a stem put off its pot (a neighbour's leaf
+/// edge fitted as the rim, or a stem placed from the canopy): the true rim
+/// there lies under the leaves. With the occupancy alone, 30-37 % of the
+/// directions were in covered sectors on the fixtures and on ten standard
+/// and held-out sets, and 37-44 % of the plants were given at least one
+/// such. The first rule alone: 2-6 % of the directions and 1.3-3.7 % of
+/// the plants, also on unseen seeds and at 1280 x 960, but a third to a
+/// half of the plants left to the spray planner's even ring of directions,
+/// which knows nothing of the leaves (free 26-30 % of the time): an entry
+/// picked at random among a plant's directions would have been free for
+/// 45-59 % of the plants, against 52-62 % with the occupancy alone. In
+/// turn, the three: 57-69 % (2026-12-22, `serra vision eval`).
 pub fn free_directions(
     canopy: &[u8],
-    w: usize,
-    h: usize,
-    c: (f64, f64),
-    rp: f64,
+    (w, h): (usize, usize),
+    sight: &RimSight<'_>,
     p: &DetectParams,
-) -> Vec<f64> {
-    let (r0, r1) = (0.9 * rp, 1.3 * rp + 1.0);
+) -> FreeDirections {
+    let RimSight {
+        c,
+        rp,
+        margin,
+        support,
+    } = *sight;
+    let (r0, r1) = ((0.9 * rp - margin).max(0.0), 1.3 * rp + 1.0 + margin);
     let mut hit = [0u32; SECTORS];
     let mut tot = [0u32; SECTORS];
     let x0 = (c.0 - r1).floor().max(0.0) as usize;
     let y0 = (c.1 - r1).floor().max(0.0) as usize;
-    let x1 = ((c.0 + r1).ceil() as usize).min(w - 1);
-    let y1 = ((c.1 + r1).ceil() as usize).min(h - 1);
+    let x1 = ((c.0 + r1).ceil().max(0.0) as usize).min(w - 1);
+    let y1 = ((c.1 + r1).ceil().max(0.0) as usize).min(h - 1);
     for y in y0..=y1 {
         for x in x0..=x1 {
             let (dx, dy) = (x as f64 - c.0, y as f64 - c.1);
@@ -873,19 +955,45 @@ pub fn free_directions(
         }
     }
     // Sectors off the image are unknown: not free.
-    let free: Vec<bool> = (0..SECTORS)
+    let leafless: Vec<bool> = (0..SECTORS)
         .map(|s| tot[s] > 0 && f64::from(hit[s]) < p.free_occupancy * f64::from(tot[s]))
         .collect();
-    let step = 360.0 / SECTORS as f64;
-    let min_run = (p.min_free_gap_deg / step).ceil().max(1.0) as usize;
-    if free.iter().all(|f| *f) {
+    let open: Vec<bool> = (0..SECTORS)
+        .map(|s| leafless[s] && support.get(s).is_some_and(|a| *a >= p.free_rim_support))
+        .collect();
+    // The sectors within the margin either side must be open too.
+    let step_rad = std::f64::consts::TAU / SECTORS as f64;
+    let k = ((margin / (rp.max(1.0) * step_rad)).ceil() as usize).min(SECTORS / 2);
+    let roomy: Vec<bool> = (0..SECTORS)
+        .map(|s| (0..=2 * k).all(|j| open[(s + SECTORS + j - k) % SECTORS]))
+        .collect();
+    let min_run = (p.min_free_gap_deg / (360.0 / SECTORS as f64))
+        .ceil()
+        .max(1.0) as usize;
+    for (free, rim_seen) in [(&roomy, true), (&open, true), (&leafless, false)] {
+        let deg = gap_middles(free, min_run);
+        if !deg.is_empty() {
+            return FreeDirections { deg, rim_seen };
+        }
+    }
+    FreeDirections::default()
+}
+
+/// The middles (image azimuth, deg) of the runs of free sectors at least
+/// `min_run` long, in increasing order; four directions 90 deg apart when
+/// every sector is free.
+fn gap_middles(free: &[bool], min_run: usize) -> Vec<f64> {
+    let n = free.len();
+    if n > 0 && free.iter().all(|f| *f) {
         return (0..4).map(|k| f64::from(k) * 90.0).collect();
     }
-    let mut out: Vec<f64> = circular_runs(&free, min_run)
+    let step = 360.0 / n as f64;
+    let mut out: Vec<f64> = circular_runs(free, min_run)
         .into_iter()
         .map(|(first, last)| {
-            let run = (last + SECTORS - first) % SECTORS + 1;
-            let mid = last as f64 + 0.5 - run as f64 / 2.0;
+            let run = (last + n - first) % n + 1;
+            // Sector `s` spans `s` to `s + 1` steps: the run's middle.
+            let mid = last as f64 + 1.0 - run as f64 / 2.0;
             (mid * step).rem_euclid(360.0)
         })
         .collect();
@@ -985,6 +1093,57 @@ mod tests {
     }
 
     #[test]
+    fn free_directions_are_surest_with_the_rim_in_sight_and_room_for_the_stems_margin() {
+        // Leaves all round a rim of 30 px at (100, 100) but for a wide gap
+        // (sectors 10-19, 50-100 deg) and a narrow one (40-43, 200-220 deg).
+        let (w, h) = (200usize, 200usize);
+        let gap = |s: usize| (10..20).contains(&s) || (40..44).contains(&s);
+        let mut canopy = vec![0u8; w * h];
+        for y in 0..h {
+            for x in 0..w {
+                if !gap(sector_at(x as f64 - 100.0, y as f64 - 100.0)) {
+                    canopy[y * w + x] = 255;
+                }
+            }
+        }
+        let p = DetectParams::default();
+        let all = vec![1.0; SECTORS];
+        let none = vec![0.0; SECTORS];
+        let unseen: Vec<f64> = (0..SECTORS)
+            .map(|s| if (10..20).contains(&s) { 0.1 } else { 1.0 })
+            .collect();
+        let margin = stem_margin(true, 30.0);
+        let free = |canopy: &[u8], margin: f64, support: &[f64]| {
+            let sight = RimSight {
+                c: (100.0, 100.0),
+                rp: 30.0,
+                margin,
+                support,
+            };
+            let f = free_directions(canopy, (w, h), &sight, &p);
+            (f.deg, f.rim_seen)
+        };
+        // No margin: both gaps, at their middles.
+        assert_eq!(free(&canopy, 0.0, &all), (vec![75.0, 210.0], true));
+        // A stem 1.5 px uncertain: the wide gap only.
+        assert_eq!(free(&canopy, margin, &all), (vec![75.0], true));
+        // No rim in sight in the wide gap (the stem likely put off its
+        // pot): the narrow gap, where it is, though without the margin.
+        assert_eq!(free(&canopy, margin, &unseen), (vec![210.0], true));
+        // The rim nowhere in sight: the leaves' gaps, as such.
+        assert_eq!(free(&canopy, margin, &none), (vec![75.0, 210.0], false));
+        // No leaves at all: four directions.
+        let bare = vec![0u8; w * h];
+        assert_eq!(
+            free(&bare, margin, &all),
+            (vec![0.0, 90.0, 180.0, 270.0], true)
+        );
+        assert!(!free(&bare, margin, &none).1);
+        // Leaves all round: none.
+        assert_eq!(free(&vec![255u8; w * h], 0.0, &all), (vec![], false));
+    }
+
+    #[test]
     fn circular_runs_wrap_through_zero_and_keep_only_long_ones() {
         let mut free = vec![false; 12];
         for s in [10, 11, 0, 1, 5, 6] {
@@ -1045,6 +1204,7 @@ mod tests {
             outline: vec![],
             flowers: 1,
             free_directions_deg: vec![],
+            free_directions_rim_seen: false,
             confidence: 0.7,
             clipped: false,
         }

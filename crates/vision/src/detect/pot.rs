@@ -37,6 +37,12 @@ pub struct Rim {
     pub support_frac: f64,
 }
 
+/// How far (edge-image px) from a circle an edge point counts for its
+/// arc (see [`RimEdges::arc_support`]): the fitted lip and a pixel either
+/// side (1.0 and 2.5 moved the plants given a blocked free direction by
+/// -1.4 to +2.1 points, those given a free one by -3.2 to +2.1).
+pub const ARC_BAND_PX: f64 = 1.5;
+
 /// Rim radius (px) the edge image is reduced to: enough for a sub-pixel
 /// fit, and the cost of the edges and of the voting falls with its square.
 const RIM_RADIUS_PX: f64 = 40.0;
@@ -212,6 +218,49 @@ impl RimEdges {
             (p[0] + 0.5) / self.scale - 0.5,
             (p[1] + 0.5) / self.scale - 0.5,
         ]
+    }
+
+    /// Per sector of `n` about the circle (`c`, `r`) (full-res px; sector
+    /// `k` spans the image-space azimuths `k` to `k + 1` times `360 / n`
+    /// deg), the share of its arc that shows a rim edge: edge points within
+    /// [`ARC_BAND_PX`] of the circle with a radial gradient, per edge-image
+    /// px of arc, at most 1.
+    pub fn arc_support(&self, c: [f64; 2], r: f64, n: usize) -> Vec<f64> {
+        let mut hits = vec![0u32; n];
+        let ce = self.to_edge(c);
+        let re = r / self.scale;
+        let (r0, r1) = (re - ARC_BAND_PX, re + ARC_BAND_PX);
+        if n == 0
+            || self.h == 0
+            || re.is_nan()
+            || re <= ARC_BAND_PX
+            || !ce.iter().all(|v| v.is_finite())
+        {
+            return vec![0.0; n];
+        }
+        let y0 = (ce[1] - r1).floor().max(0.0) as usize;
+        let y1 = ((ce[1] + r1).ceil().max(0.0) as usize).min(self.h - 1);
+        let (x0, x1) = (
+            (ce[0] - r1).floor().max(0.0) as usize,
+            (ce[0] + r1).ceil().max(0.0) as usize,
+        );
+        for y in y0..=y1 {
+            let row = &self.pts[self.row_start[y]..self.row_start[y + 1]];
+            let from = row.partition_point(|p| p.x < x0);
+            for p in row[from..].iter().take_while(|p| p.x <= x1) {
+                let (dx, dy) = (p.x as f64 - ce[0], y as f64 - ce[1]);
+                let d = dx.hypot(dy);
+                if d < r0 || d > r1 || (p.g[0] * dx + p.g[1] * dy).abs() < 0.85 * d {
+                    continue;
+                }
+                let a = dy.atan2(dx).rem_euclid(std::f64::consts::TAU);
+                hits[((a / std::f64::consts::TAU * n as f64) as usize).min(n - 1)] += 1;
+            }
+        }
+        let arc = std::f64::consts::TAU * re / n as f64;
+        hits.iter()
+            .map(|h| (f64::from(*h) / arc).min(1.0))
+            .collect()
     }
 
     fn to_full(&self, p: [f64; 2]) -> [f64; 2] {
@@ -1205,6 +1254,70 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn the_arc_support_shows_where_the_rim_is_in_sight() {
+        use opencv::core::{Point, Scalar, Size, CV_8UC3};
+        // A light rim of radius 60 px at (150, 120) on a dark bench, its
+        // upper half (image azimuths 180-360 deg) under a dark leaf.
+        let mut img =
+            Mat::new_rows_cols_with_default(240, 300, CV_8UC3, Scalar::all(40.0)).unwrap();
+        imgproc::circle(
+            &mut img,
+            Point::new(150, 120),
+            60,
+            Scalar::all(200.0),
+            4,
+            imgproc::LINE_AA,
+            0,
+        )
+        .unwrap();
+        imgproc::ellipse(
+            &mut img,
+            Point::new(150, 120),
+            Size::new(75, 75),
+            0.0,
+            180.0,
+            360.0,
+            Scalar::new(30.0, 60.0, 30.0, 0.0),
+            -1,
+            imgproc::LINE_8,
+            0,
+        )
+        .unwrap();
+        let mut edges = RimEdges::default();
+        edges.update(&img, 60.0).unwrap();
+        let n = 72;
+        // Either edge of the drawn lip, also about a centre 1 px off: in
+        // sight (one 2 px off loses the sectors where the offset is
+        // radial).
+        for c in [[150.0, 120.0], [151.0, 120.0]] {
+            for r in [58.0, 62.0] {
+                let a = edges.arc_support(c, r, n);
+                assert_eq!(a.len(), n);
+                // Sectors 5-30 (25-155 deg) are in sight, 41-66 under the
+                // leaf (the leaf's own edge is at 75 px).
+                let seen = (5..31).filter(|k| a[*k] >= 0.5).count();
+                assert!(seen >= 24, "{c:?} {r}: {seen} of 26 in sight, {a:?}");
+                assert!((41..67).all(|k| a[k] == 0.0), "{c:?} {r}: {a:?}");
+            }
+        }
+        // A circle about a point off the pot finds no rim; nor do bad
+        // arguments.
+        assert!(edges
+            .arc_support([60.0, 60.0], 40.0, n)
+            .iter()
+            .all(|v| *v < 0.5));
+        assert!(edges
+            .arc_support([f64::NAN, 60.0], 40.0, n)
+            .iter()
+            .all(|v| *v == 0.0));
+        assert!(edges
+            .arc_support([150.0, 120.0], 0.5, n)
+            .iter()
+            .all(|v| *v == 0.0));
+        assert!(edges.arc_support([150.0, 120.0], 60.0, 0).is_empty());
     }
 
     #[test]

@@ -12,6 +12,11 @@
 //! truth's free runs are the runs of free sectors at least the detector's
 //! smallest gap long; a run is **found** when a reported direction falls in
 //! it.
+//!
+//! Per plant, what the planner meets: a plant is **served** when it is
+//! given at least one direction and none blocked (the spray planner takes
+//! any of them), **misled** when any is blocked. A plant given none falls
+//! back to the planner's even ring of directions.
 
 use crate::ground_truth::PlantTruth;
 
@@ -29,6 +34,30 @@ pub struct FreeScore {
     pub true_runs: usize,
     /// Of them, holding a reported direction.
     pub runs_found: usize,
+    /// Plants scored.
+    pub plants: usize,
+    /// Of them, with at least one true free run.
+    pub plants_with_gap: usize,
+    /// Of them, given at least one direction and none blocked.
+    pub plants_served: usize,
+    /// Of them, given a blocked direction.
+    pub plants_misled: usize,
+    /// Directions reported where the detector saw the rim.
+    pub rim_seen_reported: usize,
+    /// Of them, in sectors that are not free.
+    pub rim_seen_blocked: usize,
+}
+
+impl FreeScore {
+    /// This score with its directions counted as seen with the rim, when
+    /// the detector says it saw it (`free_directions_rim_seen`).
+    pub fn with_rim_seen(mut self, seen: bool) -> Self {
+        if seen {
+            self.rim_seen_reported = self.reported;
+            self.rim_seen_blocked = self.blocked;
+        }
+        self
+    }
 }
 
 impl std::ops::AddAssign for FreeScore {
@@ -37,6 +66,12 @@ impl std::ops::AddAssign for FreeScore {
         self.blocked += o.blocked;
         self.true_runs += o.true_runs;
         self.runs_found += o.runs_found;
+        self.plants += o.plants;
+        self.plants_with_gap += o.plants_with_gap;
+        self.plants_served += o.plants_served;
+        self.plants_misled += o.plants_misled;
+        self.rim_seen_reported += o.rim_seen_reported;
+        self.rim_seen_blocked += o.rim_seen_blocked;
     }
 }
 
@@ -82,17 +117,23 @@ pub fn score(cover: &[Option<u8>], found: &[f64], min_gap_deg: f64) -> Option<Fr
     }
     let n = cover.len();
     let runs = free_runs(cover, min_gap_deg);
+    let blocked = cover_at(cover, found)
+        .iter()
+        .filter(|c| !is_free(**c))
+        .count();
     Some(FreeScore {
         reported: found.len(),
-        blocked: cover_at(cover, found)
-            .iter()
-            .filter(|c| !is_free(**c))
-            .count(),
+        blocked,
         true_runs: runs.len(),
         runs_found: runs
             .iter()
             .filter(|r| found.iter().any(|d| in_run(sector(*d, n), **r)))
             .count(),
+        plants: 1,
+        plants_with_gap: usize::from(!runs.is_empty()),
+        plants_served: usize::from(!runs.is_empty() && !found.is_empty() && blocked == 0),
+        plants_misled: usize::from(blocked > 0),
+        ..Default::default()
     })
 }
 
@@ -148,8 +189,25 @@ mod tests {
                 reported: 2,
                 blocked: 1,
                 true_runs: 1,
-                runs_found: 1
+                runs_found: 1,
+                plants: 1,
+                plants_with_gap: 1,
+                plants_served: 0,
+                plants_misled: 1,
+                ..Default::default()
             }
+        );
+        let seen = s.with_rim_seen(true);
+        assert_eq!((seen.rim_seen_reported, seen.rim_seen_blocked), (2, 1));
+        assert_eq!(s.with_rim_seen(false).rim_seen_reported, 0);
+        // The free direction alone serves the plant; none leaves it to the
+        // planner's ring.
+        let one = score(&c, &[270.0], 15.0).unwrap();
+        assert_eq!((one.plants_served, one.plants_misled), (1, 0));
+        let none = score(&c, &[], 15.0).unwrap();
+        assert_eq!(
+            (none.plants_with_gap, none.plants_served, none.plants_misled),
+            (1, 0, 0)
         );
     }
 
