@@ -10,10 +10,12 @@
 //! 3. A cluster seen from two or more camera positions is triangulated
 //!    (the point nearest to all rays, weighted), which gives the rim height
 //!    as well; a single view keeps the rim-plane point.
-//! 4. The canopy radius and free directions come from the view where the
-//!    plant is most central and not clipped by the image border (a clipped
-//!    canopy never shrinks the radius: unclipped views win, and among
-//!    clipped ones the largest). Positions are confidence-weighted.
+//! 4. The canopy radius comes from the views where the plant is not
+//!    clipped by the image border (a clipped canopy never shrinks the
+//!    radius: unclipped views win, and among clipped ones the largest);
+//!    the free directions from the most central unclipped view that saw
+//!    the rim at them, else from the view where the plant is most central
+//!    and unclipped. Positions are confidence-weighted.
 //! 5. The canopy height comes from the laser where its spot hit a plant's
 //!    canopy (triangulated against the laser beam), else from a default.
 
@@ -460,10 +462,24 @@ fn summarise(views: &[View], members: &[&Obs], p: &MergeParams) -> MappedPlant {
         pot_rs.iter().sum::<f64>() / pot_rs.len() as f64
     };
     let bd = det(best);
-    let free: Vec<f64> = bd
+    // The free directions from the best view that saw the rim at them
+    // (`free_directions_rim_seen`: 88-97 % of those in free sectors in
+    // the images' own truth, against 64-86 % of all; see
+    // `measure::free_directions`), else from the best view.
+    let free_from = members
+        .iter()
+        .filter(|o| {
+            let d = det(o);
+            !o.clipped && d.free_directions_rim_seen && !d.free_directions_deg.is_empty()
+        })
+        .max_by(|a, b| a.centrality.total_cmp(&b.centrality))
+        .copied()
+        .unwrap_or(best);
+    let fd = det(free_from);
+    let free: Vec<f64> = fd
         .free_directions_deg
         .iter()
-        .filter_map(|a| base_azimuth(cam(best), bd.center_px, *a, pos.x))
+        .filter_map(|a| base_azimuth(cam(free_from), fd.center_px, *a, pos.x))
         .collect();
     let canopy_center = cam(best)
         .pixel_to_plane(bd.canopy_center_px, pos.x)
@@ -852,6 +868,32 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn free_directions_come_from_a_view_that_saw_the_rim() {
+        // One plant in two views: the more central one found its free
+        // direction from the leaves alone, the other with the rim in sight.
+        let truth = [Position::new(-505.0, 0.0, 1000.0)];
+        let mut views = views_of(&truth, &[(0.0, 1000.0), (0.0, 1100.0)], |_, _| [0.0, 0.0]);
+        assert!(views.iter().all(|v| v.detections.plants.len() == 1));
+        let unsure = &mut views[0].detections.plants[0];
+        unsure.free_directions_deg = vec![90.0];
+        unsure.free_directions_rim_seen = false;
+        let sure = &views[1].detections.plants[0];
+        let want = base_azimuth(&views[1].camera, sure.center_px, 0.0, -505.0).unwrap();
+        let map = merge(&views, &MergeParams::default());
+        assert_eq!(map.plants.len(), 1);
+        let got = &map.plants[0].free_directions_deg;
+        assert_eq!(got.len(), 1, "{got:?}");
+        assert!((got[0] - want).abs() < 1.0, "{got:?} vs {want}");
+        // Neither saw the rim: the best (most central) view's.
+        views[1].detections.plants[0].free_directions_rim_seen = false;
+        let map = merge(&views, &MergeParams::default());
+        let c = views[0].detections.plants[0].center_px;
+        let want = base_azimuth(&views[0].camera, c, 90.0, -505.0).unwrap();
+        let got = &map.plants[0].free_directions_deg;
+        assert!((got[0] - want).abs() < 1.0, "{got:?} vs {want}");
     }
 
     #[test]
