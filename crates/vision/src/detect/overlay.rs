@@ -21,6 +21,8 @@ pub fn draw(bgr: &Mat, d: &FrameDetections, ids: &[String]) -> Result<Mat, Detec
     let magenta = Scalar::new(255.0, 0.0, 255.0, 0.0);
     let white = Scalar::new(255.0, 255.0, 255.0, 0.0);
     let red = Scalar::new(0.0, 0.0, 255.0, 0.0);
+    let green = Scalar::new(80.0, 255.0, 80.0, 0.0);
+    let grey = Scalar::new(170.0, 170.0, 170.0, 0.0);
     for (k, p) in d.plants.iter().enumerate() {
         if p.outline.len() > 2 {
             let poly: Vector<Point> = p.outline.iter().map(|q| pt(*q)).collect();
@@ -56,13 +58,29 @@ pub fn draw(bgr: &Mat, d: &FrameDetections, ids: &[String]) -> Result<Mat, Detec
             th,
             imgproc::LINE_AA,
         )?;
+        // Free directions seen with the rim in green, those only the
+        // leaves' absence gives in grey (see `measure::free_directions`).
+        let (arrow, arrow_th) = if p.free_directions_rim_seen {
+            (green, th + 1)
+        } else {
+            (grey, th)
+        };
         for a in &p.free_directions_deg {
             let r = a.to_radians();
             let tip = [
                 p.center_px[0] + 1.4 * pr * r.cos(),
                 p.center_px[1] + 1.4 * pr * r.sin(),
             ];
-            imgproc::arrowed_line(&mut m, c, pt(tip), white, th, imgproc::LINE_AA, 0, 0.2)?;
+            imgproc::arrowed_line(
+                &mut m,
+                c,
+                pt(tip),
+                arrow,
+                arrow_th,
+                imgproc::LINE_AA,
+                0,
+                0.2,
+            )?;
         }
         // The short id: its last dash-separated part.
         let id = ids.get(k).map(String::as_str).unwrap_or("?");
