@@ -292,7 +292,9 @@ fn eval_refuses_a_missing_folder_and_scores_the_committed_fixtures() {
     assert!(s["free_run_recall"].as_f64().unwrap() >= 0.45, "{s}");
     let fitted = &s["centre_err_mm_rim_fitted"];
     assert!(fitted["n"].as_u64().unwrap() >= 150, "{s}");
-    assert!(fitted["median"].as_f64().unwrap() <= 3.5, "{s}");
+    // 2.86 mm before the rims were fitted with the lens's distortion
+    // undone (see `pot::UndoneLens`), 0.98 mm since.
+    assert!(fitted["median"].as_f64().unwrap() <= 1.5, "{s}");
     // Precision 0.990 since rims fitted around bare soil are empty pots
     // (0.984 before); 0.991 with a pattern's empty nodes counted against
     // it; 0.994 with stems placed well beyond the frame left out.

@@ -136,6 +136,11 @@ pub struct DetectParams {
     /// frame; `None` takes the frame centre.
     #[serde(default)]
     pub principal_point_px: Option<[f64; 2]>,
+    /// The camera whose lens imaged the frame, when known (see
+    /// `pot::RimEdges::lens`): the rims are fitted as the circles they are
+    /// before the lens's distortion.
+    #[serde(default)]
+    pub lens: Option<crate::camera_model::CameraModel>,
     /// Prior canopy parallax `k` (see [`parallax`]): the canopy's image
     /// centre lies `(1 + k)` times as far from the principal point as the
     /// stem. About `h / (Z - h)` for leaves at mean height `h` over a rim
@@ -176,6 +181,7 @@ impl Default for DetectParams {
             laser_beam_px: None,
             laser_band_px: 8.0,
             principal_point_px: None,
+            lens: None,
             canopy_parallax: 0.0,
             estimate_parallax: true,
             pot_grid_bases_px: Vec::new(),
@@ -208,6 +214,7 @@ impl DetectParams {
             self.pot_radius_px = view.px_for_mm(0.5 * pot_diameter_mm, rim_x);
         }
         self.laser_beam_px = view.beam_segment(beam_x.0, beam_x.1);
+        self.lens = Some(view.model);
         parallax::apply_view(&mut self, view, rim_x, patterns);
         self
     }
@@ -642,6 +649,7 @@ impl Detector {
         } else {
             self.edges.update(bgr, r_work * s)?;
         }
+        self.edges.lens = self.params.lens;
         self.edges.mark_off_canopy(&masks, (sx, sy))?;
         let edges = &self.edges;
         let t_edges = t0.elapsed();

@@ -88,6 +88,9 @@ pub struct RimEdges {
     /// [`RimEdges::mark_off_canopy`]) and where each row's start, with the
     /// mask and grid they were found for.
     off_canopy: Option<OffCanopy>,
+    /// The camera whose lens imaged the frame: each rim is fitted where
+    /// its lens's distortion is undone (see `UndoneLens`).
+    pub lens: Option<crate::camera_model::CameraModel>,
     buf: [Mat; 5],
     canny: Canny,
 }
@@ -569,8 +572,18 @@ pub(crate) fn fit_rim(
             inward.push((u, vv));
         }
     }
+    // The points where the lens's distortion is undone (see `UndoneLens`).
+    let undone = UndoneLens::about(im, guess);
+    if let Some(l) = &undone {
+        for set in [&mut outward, &mut inward] {
+            *set = set.iter().filter_map(|q| l.undo(im, *q)).collect();
+        }
+    }
     let all: Vec<(f64, f64)> = outward.iter().chain(&inward).copied().collect();
-    let start = (seed[0], seed[1], seed_r);
+    let start = match undone.as_ref().and_then(|l| l.undo(im, (seed[0], seed[1]))) {
+        Some(s) => (s.0, s.1, seed_r),
+        None => (seed[0], seed[1], seed_r),
+    };
     let mut best: Option<CircleFit> = None;
     for pts in [&outward, &inward] {
         if let Some(f) = robust_circle(pts, start, r) {
@@ -586,6 +599,14 @@ pub(crate) fn fit_rim(
     }) = best.or_else(|| robust_circle(&all, start, r))
     else {
         return Ok(None);
+    };
+    // Back through the lens; the undone radius is the oval's mean.
+    let c = match &undone {
+        Some(l) => {
+            let q = l.redo(im, (c.0, c.1));
+            (q.0, q.1, c.2)
+        }
+        None => c,
     };
     let shift = (c.0 - guess[0]).hypot(c.1 - guess[1]);
     let min_support = ((0.5 * r) as usize).max(12);
@@ -603,6 +624,84 @@ pub(crate) fn fit_rim(
         support,
         support_frac: support as f64 / (std::f64::consts::TAU * c.2).max(1.0),
     }))
+}
+
+/// A rim's edge points where the lens's distortion is undone: off the axis
+/// the lens images a rim as an oval, shorter along the radius from the
+/// principal point than across it (6 % for the nominal lens 300 px off the
+/// axis of an 800 x 600 frame), and a circle fitted to the arcs of one side
+/// (the other often under leaves) ran outward by up to 4 % of a radius and
+/// came out long. Each point goes through the lens's inverse into ideal
+/// (pinhole) pixels, about the guess, scaled by the lens's mean local
+/// stretch so that lengths stay those of the frame; the fitted centre goes
+/// back through the lens.
+#[derive(Debug, Clone, Copy)]
+struct UndoneLens<'a> {
+    lens: &'a crate::camera_model::CameraModel,
+    /// The guess (edge-image px), and where it is in ideal full-res px.
+    o: (f64, f64),
+    o_ideal: [f64; 2],
+    /// Ideal full-res px to undone edge-image px: the lens's mean local
+    /// stretch (`sqrt(det J)`) over the edge image's scale.
+    k: f64,
+}
+
+impl<'a> UndoneLens<'a> {
+    /// About the guess `o` (edge-image px) of `im`; `None` without a lens
+    /// or where it cannot be undone.
+    fn about(im: &'a RimEdges, o: [f64; 2]) -> Option<Self> {
+        let lens = im.lens.as_ref()?;
+        let o_ideal = Self::ideal(lens, im.to_full(o))?;
+        // The lens's local stretch from its derivatives at the guess.
+        let i = &lens.intrinsics;
+        let n = [(o_ideal[0] - i.cx) / i.fx, (o_ideal[1] - i.cy) / i.fy];
+        let h = 1e-5;
+        let (ax, ay) = lens.distort(n[0] + h, n[1]);
+        let (bx, by) = lens.distort(n[0] - h, n[1]);
+        let (cx, cy) = lens.distort(n[0], n[1] + h);
+        let (dx, dy) = lens.distort(n[0], n[1] - h);
+        let det = ((ax - bx) * (cy - dy) - (cx - dx) * (ay - by)) / (4.0 * h * h);
+        if !(det.is_finite() && det > 1e-6) {
+            return None;
+        }
+        Some(UndoneLens {
+            lens,
+            o: (o[0], o[1]),
+            o_ideal,
+            k: det.sqrt() / im.scale,
+        })
+    }
+
+    /// Full-res px `p` in ideal px, or `None` far outside the lens's field.
+    fn ideal(lens: &crate::camera_model::CameraModel, p: [f64; 2]) -> Option<[f64; 2]> {
+        let i = &lens.intrinsics;
+        let (x, y) = lens.undistort((p[0] - i.cx) / i.fx, (p[1] - i.cy) / i.fy)?;
+        Some([x * i.fx + i.cx, y * i.fy + i.cy])
+    }
+
+    /// An edge-image point, undone.
+    fn undo(&self, im: &RimEdges, p: (f64, f64)) -> Option<(f64, f64)> {
+        let q = Self::ideal(self.lens, im.to_full([p.0, p.1]))?;
+        Some((
+            self.o.0 + (q[0] - self.o_ideal[0]) * self.k,
+            self.o.1 + (q[1] - self.o_ideal[1]) * self.k,
+        ))
+    }
+
+    /// An undone point back in the edge image (the inverse of
+    /// [`UndoneLens::undo`]).
+    fn redo(&self, im: &RimEdges, q: (f64, f64)) -> (f64, f64) {
+        let i = &self.lens.intrinsics;
+        let ideal = [
+            self.o_ideal[0] + (q.0 - self.o.0) / self.k,
+            self.o_ideal[1] + (q.1 - self.o.1) / self.k,
+        ];
+        let (xd, yd) = self
+            .lens
+            .distort((ideal[0] - i.cx) / i.fx, (ideal[1] - i.cy) / i.fy);
+        let e = im.to_edge([xd * i.fx + i.cx, yd * i.fy + i.cy]);
+        (e[0], e[1])
+    }
 }
 
 /// Whether the edge pixel (`u`, `v`) falls on a canopy interior `c` (`cw`
@@ -1254,6 +1353,71 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn a_rim_off_the_axis_is_fitted_where_it_is_with_the_lens_undone() {
+        use crate::camera_model::CameraModel;
+        use opencv::core::{Point, Scalar, Vector, CV_8UC3};
+        // A rim of 50 ideal px 300 px right of and below the axis of the
+        // nominal lens (barrel, k1 -0.12), imaged through it: a light
+        // ring on a dark bench, whose lower right half is under leaves.
+        let lens = CameraModel::nominal().scaled_to(800, 600);
+        let i = lens.intrinsics;
+        let c_ideal = [i.cx + 260.0, i.cy + 150.0];
+        let image = |a: f64, rr: f64| {
+            let p = [c_ideal[0] + rr * a.cos(), c_ideal[1] + rr * a.sin()];
+            let (x, y) = lens.distort((p[0] - i.cx) / i.fx, (p[1] - i.cy) / i.fy);
+            Point::new(
+                (x * i.fx + i.cx).round() as i32,
+                (y * i.fy + i.cy).round() as i32,
+            )
+        };
+        let ring = |rr: f64| -> Vector<Point> {
+            (0..360)
+                .map(|k| image(f64::from(k).to_radians(), rr))
+                .collect()
+        };
+        let mut img =
+            Mat::new_rows_cols_with_default(600, 800, CV_8UC3, Scalar::all(40.0)).unwrap();
+        let rings = Vector::<Vector<Point>>::from_iter([ring(50.0), ring(46.0)]);
+        imgproc::fill_poly(
+            &mut img,
+            &rings,
+            Scalar::all(200.0),
+            imgproc::LINE_8,
+            0,
+            Point::default(),
+        )
+        .unwrap();
+        let leaf: Vector<Point> = (-40..=130)
+            .map(|k| image(f64::from(k).to_radians(), 62.0))
+            .chain([image(0.0, 0.0)])
+            .collect();
+        imgproc::fill_poly(
+            &mut img,
+            &Vector::<Vector<Point>>::from_iter([leaf]),
+            Scalar::new(40.0, 120.0, 40.0, 0.0),
+            imgproc::LINE_8,
+            0,
+            Point::default(),
+        )
+        .unwrap();
+        let (xd, yd) = lens.distort((c_ideal[0] - i.cx) / i.fx, (c_ideal[1] - i.cy) / i.fy);
+        let truth = [xd * i.fx + i.cx, yd * i.fy + i.cy];
+        let err = |with_lens: bool| {
+            let mut edges = RimEdges::default();
+            edges.update(&img, 48.0).unwrap();
+            edges.lens = with_lens.then_some(lens);
+            let guess = [truth[0] - 4.0, truth[1] + 3.0];
+            let rim = fit_rim(&edges, None, guess, 48.0, (1.0, 1.0), 3)
+                .unwrap()
+                .unwrap();
+            (rim.center[0] - truth[0]).hypot(rim.center[1] - truth[1])
+        };
+        let (with, without) = (err(true), err(false));
+        assert!(with < 0.6, "{with} px with the lens undone");
+        assert!(without > 2.0 * with, "{without} px without, {with} px with");
     }
 
     #[test]
