@@ -276,11 +276,11 @@ fn eval_refuses_a_missing_folder_and_scores_the_committed_fixtures() {
     assert!(s["flower_count_exact"].as_f64().unwrap() >= 0.44, "{s}");
     // Free directions scored against the truth's rim cover: the rim in
     // sight and room for the stem's margin first (see
-    // `measure::free_directions`), 71.7 % of 159 in free sectors (69.3 % of
-    // 251 with the leaves' absence alone), 27 of 138 plants given a blocked
-    // one (56 before), 73 of the 106 with a free gap given one and none
-    // blocked (51 before); 48.0 % of the free runs found (67.2 % before),
-    // measured.
+    // `measure::free_directions`), 76.0 % of 154 in free sectors (69.3 % of
+    // 251 with the leaves' absence alone), 31 of 139 plants given a blocked
+    // one (56 of 138 before), 70 of the 106 with a free gap given one and
+    // none blocked (51 before); 47.1 % of the free runs found (67.2 %
+    // before), measured with the lens-undone rims.
     let free = &s["free_directions"];
     assert!(free["reported"].as_u64().unwrap() >= 140, "{s}");
     assert!(
@@ -304,7 +304,8 @@ fn eval_refuses_a_missing_folder_and_scores_the_committed_fixtures() {
         s["canopy_radius_err_pct"]["median"].as_f64().unwrap() <= 4.0,
         "{s}"
     );
-    // Empty pots: 32 of 41 found, 2 false (27 and 2 before the grid's
+    // Empty pots: 31 of 41 found, 2 false (32 and 2 before the rims were
+    // fitted with the lens undone; 27 and 2 before the grid's
     // nodes were searched for them, 30 and 2 before the bare rims, 32 and
     // 2 before the leaves' closing, 31 and 1 before a pattern's empty
     // nodes counted against it, 31 and 2 before rim-less stems on bare
@@ -444,8 +445,8 @@ fn a_grey_card_measures_the_light_and_its_gains_restore_the_plants_under_it() {
     let Some(fixtures) = committed_fixtures("the relit fixtures") else {
         return;
     };
-    // The fixtures under that light: recall 0.741 as they come, 0.994
-    // with the measured gains (2026-12-22).
+    // The fixtures under that light: recall 0.744 as they come, 0.997
+    // with the gains that undo it (2026-12-22, lens-undone rims).
     let wb = v["white_balance"].as_str().unwrap().to_string();
     let relight = "cast=1.2:0.85:1.25";
     let without = eval_summary(&fixtures, &["--relight", relight]);

@@ -384,15 +384,13 @@ fn cell_measure(
     }
     let rp = pot_radius.map_or(f.r, |r| r / s);
     let canopy_r = ext.radius().unwrap_or(rp);
-    let support = f
-        .edges
-        .arc_support(stem, pot_radius.unwrap_or(f.r * s), measure::SECTORS);
-    let sight = measure::RimSight {
-        c,
-        rp,
-        margin: measure::stem_margin(pot_radius.is_some(), f.r),
-        support: &support,
-    };
+    let sight = measure::RimSight::of(
+        f.edges,
+        (stem, c),
+        pot_radius.unwrap_or(f.r * s),
+        pot_radius.is_some(),
+        (f.r, s),
+    );
     let free = measure::free_directions(canopy, (w, h), &sight, f.params);
     let centre = if area > 0.0 {
         measure::work_to_full(f.scale, su / area, sv / area)

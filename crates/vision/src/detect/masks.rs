@@ -814,16 +814,20 @@ pub fn compute(small: &Mat, p: &DetectParams) -> Result<Masks, DetectError> {
     let g_hist = histogram(g8.data_bytes()?);
     let g_otsu = otsu_above(&g_hist, 0).max(floor);
     let exg = exg_to_u8(p.exg_floor);
-    let strong = leaf_pixels(small, &g8, exg, g_otsu)?;
     // Where the frame's vivid leaves put Otsu's threshold above a duller
     // plant's, the duller plant is kept by hysteresis (see
-    // `HYSTERESIS_STRONG_SHARE`).
+    // `HYSTERESIS_STRONG_SHARE`): the strong pixels are the weak ones over
+    // Otsu's threshold, without a second pass over the colours.
     let leaf = match neutral_upper(&g_hist, floor).filter(|l| *l < g_otsu) {
         Some(low) => {
             let weak = leaf_pixels(small, &g8, exg, low)?;
+            let mut over = Mat::default();
+            imgproc::threshold(&g8, &mut over, g_otsu, 255.0, imgproc::THRESH_BINARY)?;
+            let mut strong = Mat::default();
+            core::bitwise_and(&weak, &over, &mut strong, &core::no_array())?;
             keep_components_with_share(&weak, &strong, HYSTERESIS_STRONG_SHARE)?
         }
-        None => strong,
+        None => leaf_pixels(small, &g8, exg, g_otsu)?,
     };
     // Marbled leaves (silver rings on dark green) break up at working
     // resolution into specks that the opening below would drop: closed

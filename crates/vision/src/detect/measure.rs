@@ -319,14 +319,13 @@ pub fn measure_all(
             .map(|(x, y)| to_full(x, y))
             .collect();
         let flowers = count_flowers(m, labels, label, a, w, r)?;
-        let rp = pot_r.map(|v| v / s).unwrap_or(r);
-        let support = edges.arc_support(center, pot_r.unwrap_or(r_frame), SECTORS);
-        let sight = RimSight {
-            c: (cwx, cwy),
-            rp,
-            margin: stem_margin(pot_r.is_some(), r),
-            support: &support,
-        };
+        let sight = RimSight::of(
+            edges,
+            (center, (cwx, cwy)),
+            pot_r.unwrap_or(r_frame),
+            pot_r.is_some(),
+            (r, s),
+        );
         let free = free_directions(canopy, (w, h), &sight, p);
         let clipped = a.border;
         let fill = (a.area / (std::f64::consts::PI * r * r)).min(1.0);
@@ -871,8 +870,8 @@ pub fn stem_margin(rim_fitted: bool, r: f64) -> f64 {
 }
 
 /// Where a plant's rim is looked at for its free directions.
-#[derive(Debug, Clone, Copy)]
-pub struct RimSight<'a> {
+#[derive(Debug, Clone)]
+pub struct RimSight {
     /// The stem (working px).
     pub c: (f64, f64),
     /// The rim radius (working px).
@@ -881,7 +880,28 @@ pub struct RimSight<'a> {
     pub margin: f64,
     /// Per sector of [`SECTORS`], the share of the rim's arc whose edge
     /// shows (see `pot::RimEdges::arc_support`).
-    pub support: &'a [f64],
+    pub support: Vec<f64>,
+}
+
+impl RimSight {
+    /// The rim of radius `rp_full` (full-res px: the fitted one, else the
+    /// frame's) about a stem at `stem` (full-res px) and `c` (the same in
+    /// working px), fitted or not, in a frame whose pot radius is `r`
+    /// (working px) at working-to-full scale `s`.
+    pub fn of(
+        edges: &pot::RimEdges,
+        (stem, c): ([f64; 2], (f64, f64)),
+        rp_full: f64,
+        rim_fitted: bool,
+        (r, s): (f64, f64),
+    ) -> Self {
+        RimSight {
+            c,
+            rp: rp_full / s,
+            margin: stem_margin(rim_fitted, r),
+            support: edges.arc_support(stem, rp_full),
+        }
+    }
 }
 
 /// A plant's free directions (see [`free_directions`]).
@@ -919,14 +939,14 @@ pub struct FreeDirections {
 pub fn free_directions(
     canopy: &[u8],
     (w, h): (usize, usize),
-    sight: &RimSight<'_>,
+    sight: &RimSight,
     p: &DetectParams,
 ) -> FreeDirections {
     let RimSight {
         c,
         rp,
         margin,
-        support,
+        ref support,
     } = *sight;
     let (r0, r1) = ((0.9 * rp - margin).max(0.0), 1.3 * rp + 1.0 + margin);
     let mut hit = [0u32; SECTORS];
@@ -1118,7 +1138,7 @@ mod tests {
                 c: (100.0, 100.0),
                 rp: 30.0,
                 margin,
-                support,
+                support: support.to_vec(),
             };
             let f = free_directions(canopy, (w, h), &sight, &p);
             (f.deg, f.rim_seen)

@@ -223,23 +223,18 @@ impl RimEdges {
         ]
     }
 
-    /// Per sector of `n` about the circle (`c`, `r`) (full-res px; sector
-    /// `k` spans the image-space azimuths `k` to `k + 1` times `360 / n`
-    /// deg), the share of its arc that shows a rim edge: edge points within
-    /// [`ARC_BAND_PX`] of the circle with a radial gradient, per edge-image
-    /// px of arc, at most 1.
-    pub fn arc_support(&self, c: [f64; 2], r: f64, n: usize) -> Vec<f64> {
-        let mut hits = vec![0u32; n];
+    /// Per sector of `measure::SECTORS` about the circle (`c`, `r`)
+    /// (full-res px; the sectors of `measure::sector_at`), the share of its
+    /// arc that shows a rim edge: edge points within [`ARC_BAND_PX`] of the
+    /// circle with a radial gradient, per edge-image px of arc, at most 1.
+    pub fn arc_support(&self, c: [f64; 2], r: f64) -> Vec<f64> {
+        use super::measure::{sector_at, SECTORS};
+        let mut hits = vec![0u32; SECTORS];
         let ce = self.to_edge(c);
         let re = r / self.scale;
         let (r0, r1) = (re - ARC_BAND_PX, re + ARC_BAND_PX);
-        if n == 0
-            || self.h == 0
-            || re.is_nan()
-            || re <= ARC_BAND_PX
-            || !ce.iter().all(|v| v.is_finite())
-        {
-            return vec![0.0; n];
+        if self.h == 0 || re.is_nan() || re <= ARC_BAND_PX || !ce.iter().all(|v| v.is_finite()) {
+            return vec![0.0; SECTORS];
         }
         let y0 = (ce[1] - r1).floor().max(0.0) as usize;
         let y1 = ((ce[1] + r1).ceil().max(0.0) as usize).min(self.h - 1);
@@ -252,15 +247,14 @@ impl RimEdges {
             let from = row.partition_point(|p| p.x < x0);
             for p in row[from..].iter().take_while(|p| p.x <= x1) {
                 let (dx, dy) = (p.x as f64 - ce[0], y as f64 - ce[1]);
-                let d = dx.hypot(dy);
+                let d = dist(dx, dy);
                 if d < r0 || d > r1 || (p.g[0] * dx + p.g[1] * dy).abs() < 0.85 * d {
                     continue;
                 }
-                let a = dy.atan2(dx).rem_euclid(std::f64::consts::TAU);
-                hits[((a / std::f64::consts::TAU * n as f64) as usize).min(n - 1)] += 1;
+                hits[sector_at(dx, dy)] += 1;
             }
         }
-        let arc = std::f64::consts::TAU * re / n as f64;
+        let arc = std::f64::consts::TAU * re / SECTORS as f64;
         hits.iter()
             .map(|h| (f64::from(*h) / arc).min(1.0))
             .collect()
@@ -1452,13 +1446,13 @@ mod tests {
         .unwrap();
         let mut edges = RimEdges::default();
         edges.update(&img, 60.0).unwrap();
-        let n = 72;
+        let n = crate::detect::measure::SECTORS;
         // Either edge of the drawn lip, also about a centre 1 px off: in
         // sight (one 2 px off loses the sectors where the offset is
         // radial).
         for c in [[150.0, 120.0], [151.0, 120.0]] {
             for r in [58.0, 62.0] {
-                let a = edges.arc_support(c, r, n);
+                let a = edges.arc_support(c, r);
                 assert_eq!(a.len(), n);
                 // Sectors 5-30 (25-155 deg) are in sight, 41-66 under the
                 // leaf (the leaf's own edge is at 75 px).
@@ -1470,18 +1464,17 @@ mod tests {
         // A circle about a point off the pot finds no rim; nor do bad
         // arguments.
         assert!(edges
-            .arc_support([60.0, 60.0], 40.0, n)
+            .arc_support([60.0, 60.0], 40.0)
             .iter()
             .all(|v| *v < 0.5));
         assert!(edges
-            .arc_support([f64::NAN, 60.0], 40.0, n)
+            .arc_support([f64::NAN, 60.0], 40.0)
             .iter()
             .all(|v| *v == 0.0));
         assert!(edges
-            .arc_support([150.0, 120.0], 0.5, n)
+            .arc_support([150.0, 120.0], 0.5)
             .iter()
             .all(|v| *v == 0.0));
-        assert!(edges.arc_support([150.0, 120.0], 60.0, 0).is_empty());
     }
 
     #[test]

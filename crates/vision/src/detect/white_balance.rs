@@ -74,7 +74,8 @@ impl WhiteBalance {
             )));
         }
         let (fw, fh) = (bgr.cols(), bgr.rows());
-        let inside = x >= 0 && y >= 0 && w > 0 && h > 0 && x + w <= fw && y + h <= fh;
+        let fits = |at: i32, len: i32, frame: i32| at.checked_add(len).is_some_and(|e| e <= frame);
+        let inside = x >= 0 && y >= 0 && w > 0 && h > 0 && fits(x, w, fw) && fits(y, h, fh);
         if !inside {
             return Err(DetectError::Frame(format!(
                 "region {x},{y},{w},{h} is not inside the {fw}x{fh} frame"
@@ -202,6 +203,11 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("not inside the 40x30 frame"), "{e}");
+        // Corners past i32's range are outside too, not an overflow.
+        let e = WhiteBalance::from_region(&img, (i32::MAX - 5, 0, 10, 10))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("not inside"), "{e}");
         // A clipped (white) or black region says nothing of the light.
         let white = Mat::new_rows_cols_with_default(10, 10, CV_8UC3, Scalar::all(255.0)).unwrap();
         let e = WhiteBalance::from_region(&white, (0, 0, 10, 10))
